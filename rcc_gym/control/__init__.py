@@ -1,0 +1,59 @@
+"""The paper's control law, robot-agnostic: numpy only, no gymnasium, no MuJoCo.
+
+Sections II (compatible constraints) and III (displaced configuration) of
+"Constraints Compliant Control: constraints compatibility and the displaced
+configuration approach". Every function broadcasts over leading batch
+dimensions: joint vectors have shape (..., n).
+"""
+
+from rcc_gym.control.displaced import displaced_velocity
+from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter
+from rcc_gym.control.ivk import normalised_weights, prioritized_ivk, weighted_pinv
+from rcc_gym.control.joint_box import (
+    acceleration_bounds,
+    compatible_bound,
+    joint_box,
+    max_deceleration_velocity,
+    position_bounds_compatible,
+    position_bounds_intuitive,
+    velocity_bounds,
+)
+from rcc_gym.control.limits import JointLimits
+from rcc_gym.control.obstacles import (
+    Obstacles,
+    brake_bounds,
+    braking_displacement,
+    obstacle_rows,
+    paper_stop_distance,
+    stop_travel_bound,
+)
+from rcc_gym.control.scaling import box_exceedance, displaced_command, exceedance, scale_factor
+
+__all__ = [
+    "BOX_TOLERANCE",
+    "Constraints",
+    "FilterResult",
+    "JointLimits",
+    "Obstacles",
+    "RccFilter",
+    "acceleration_bounds",
+    "box_exceedance",
+    "brake_bounds",
+    "braking_displacement",
+    "compatible_bound",
+    "displaced_command",
+    "displaced_velocity",
+    "exceedance",
+    "joint_box",
+    "max_deceleration_velocity",
+    "normalised_weights",
+    "obstacle_rows",
+    "paper_stop_distance",
+    "position_bounds_compatible",
+    "position_bounds_intuitive",
+    "prioritized_ivk",
+    "scale_factor",
+    "stop_travel_bound",
+    "velocity_bounds",
+    "weighted_pinv",
+]

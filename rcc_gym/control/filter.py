@@ -1,0 +1,400 @@
+r"""The constraint-compliant filter: compatible constraints + displaced configuration.
+
+One :class:`RccFilter` is configured once (limits, ``dt``, choice of ``q_b``,
+law, ``h``, damping, ``ex_max``, ``U`` variant, obstacle test) and is
+stateless: every call takes the state — joint positions ``q(k)`` and the
+previous command ``v(k-1)`` — and the request, and returns the command
+``v(k)`` with its diagnostics. The caller (the env wrapper) owns ``v(k-1)``.
+
+Algorithm 2 of the paper, per call:
+
+1. the joint box (7), (8), (9)/(33); obstacle rows (5) and, when the stop test
+   (16) fires, the joint braking (17);
+2. ``q_b`` at the centre (20) or the maximal-deceleration point (21);
+3. the task velocity from ``q_b`` (22) and the weighted IVK at ``q(k)`` —
+   the two-task hierarchy (23) or the passive-avoidance iterations;
+4. the scaling (24)-(26) from ``q_b`` and the command (19).
+
+``scheme="algorithm1"`` is the paper's strawman instead: the intuitive position
+form (6), no displaced configuration (``q_b = q``), scaling from ``q(k)``.
+
+Everything broadcasts over leading batch dimensions: ``q``, ``v_prev`` (..., n).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+
+from rcc_gym.control.displaced import DisplacedChoice, displaced_velocity
+from rcc_gym.control.ivk import Task, normalised_weights, prioritized_ivk
+from rcc_gym.control.joint_box import PositionForm, UVariant, joint_box, max_deceleration_velocity
+from rcc_gym.control.limits import FloatArray, JointLimits
+from rcc_gym.control.obstacles import (
+    Obstacles,
+    StopTest,
+    brake_bounds,
+    braking_joints,
+    obstacle_rows,
+    paper_stop_distance,
+    stop_travel_bound,
+)
+from rcc_gym.control.scaling import box_exceedance, displaced_command, exceedance, scale_factor
+from rcc_gym.errors import InvalidConfigError, InvalidStateError
+
+Scheme = Literal["displaced", "algorithm1"]
+Law = Literal["hierarchy", "passive"]
+
+BOX_TOLERANCE = 1e-9
+"""Slack [rad/s] (or [m/s] for obstacle rows) below which a bound counts as met.
+
+Rounding in (33) and in ``q + v·dt`` costs a few ulps; a gap larger than this
+between ``lower`` and ``upper`` is an empty box, and an obstacle row whose room
+at ``q_b`` is below ``-BOX_TOLERANCE`` triggers the fallback.
+"""
+
+
+@dataclass(frozen=True, eq=False)
+class Constraints:
+    """Every constraint of one iteration, stacked (shapes (..., n) and (..., m))."""
+
+    lower: FloatArray
+    upper: FloatArray
+    v_dec: FloatArray
+    rows: FloatArray  # obstacle rows J_A, (..., m, n)
+    row_limits: FloatArray  # d/dt, (..., m)
+    triggered: np.ndarray  # stop test (16) fired, (..., m)
+    braking: np.ndarray  # joints braking (17), (..., n)
+
+
+@dataclass(frozen=True, eq=False)
+class FilterResult:
+    r"""The command ``v(k)`` [rad/s] and how it was obtained.
+
+    Attributes:
+        command: ``v(k)``, shape (..., n).
+        lower, upper: the admissible box after braking (17), (..., n).
+        v_b0: ``(q_b - q)/dt`` [rad/s], (..., n); ``q_b = q + v_b0·dt``.
+        v_b: the IVK solution from ``q_b`` before scaling, (..., n).
+        p: the scaling factor (26), in [0, 1], shape (...,).
+        braking: joints forced to brake by (17), (..., n).
+        triggered: obstacle pairs whose stop test (16) fired, (..., m).
+        passive_joints, passive_obstacles: rows avoided passively, (..., n), (..., m).
+        active_joints: joints whose command sits on a bound of the box, (..., n).
+        active_obstacles: obstacle rows met with equality, (..., m).
+        fallback: the command was replaced by the maximal deceleration ``v_dec``
+            because no scaling could satisfy every row (empty box, or an
+            obstacle row already violated at ``q_b``), (...,).
+        incompatible: the returned command still violates a row by more than
+            :data:`BOX_TOLERANCE` (only possible from a state set from outside,
+            or with ``scheme="algorithm1"``), (...,).
+        iterations: passive-avoidance iterations used (1 for the hierarchy).
+    """
+
+    command: FloatArray
+    lower: FloatArray
+    upper: FloatArray
+    v_b0: FloatArray
+    v_b: FloatArray
+    p: FloatArray
+    braking: np.ndarray
+    triggered: np.ndarray
+    passive_joints: np.ndarray
+    passive_obstacles: np.ndarray
+    active_joints: np.ndarray
+    active_obstacles: np.ndarray
+    fallback: np.ndarray
+    incompatible: np.ndarray
+    iterations: int
+
+
+class RccFilter:
+    r"""Constraint-compliant filter of the paper (Algorithm 2), configured once.
+
+    Args:
+        limits: the joints' position, velocity and acceleration limits.
+        dt: control period [s], ``0 < dt``.
+        scheme: ``"displaced"`` (Algorithm 2, default) or ``"algorithm1"`` (the
+            strawman: intuitive constraints, scaling from ``q(k)``).
+        displaced: ``q_b`` at the ``"centre"`` (20) or ``"max_deceleration"`` (21).
+        law: ``"hierarchy"`` (23) or ``"passive"`` (passive avoidance, ``ex_max``).
+        h: operational saturation (22) [m/s], ``h > 0``.
+        damping: IVK damping ``λ`` [task unit], ``λ >= 0`` (see :mod:`rcc_gym.control.ivk`).
+        ex_max: exceedance above which a row is avoided passively, ``> 0``.
+        variant: ``"U+"`` (default, ``max(U, 0)``) or ``"U"`` (as printed) in (33).
+        position_form: ``"compatible"`` (9) or ``"intuitive"`` (6); defaults to
+            the compatible form, and to the intuitive one for ``"algorithm1"``.
+        envelope: environment envelope ``e`` of the stop test (16) [m], ``>= 0``.
+        stop_test: ``"paper"`` (16) with ``d_stop`` (15), or ``"bound"`` (a
+            provable travel bound, see :mod:`rcc_gym.control.obstacles`).
+    """
+
+    def __init__(
+        self,
+        limits: JointLimits,
+        dt: float,
+        *,
+        scheme: Scheme = "displaced",
+        displaced: DisplacedChoice = "centre",
+        law: Law = "hierarchy",
+        h: float = 10.0,
+        damping: float = 1e-3,
+        ex_max: float = 1e3,
+        variant: UVariant = "U+",
+        position_form: PositionForm | None = None,
+        envelope: float = 0.01,
+        stop_test: StopTest = "paper",
+    ) -> None:
+        if not isinstance(limits, JointLimits):
+            raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
+        _check_choice("scheme", scheme, ("displaced", "algorithm1"))
+        _check_choice("displaced", displaced, ("centre", "max_deceleration"))
+        _check_choice("law", law, ("hierarchy", "passive"))
+        _check_choice("variant", variant, ("U+", "U"))
+        _check_choice("stop_test", stop_test, ("paper", "bound"))
+        if position_form is None:
+            position_form = "intuitive" if scheme == "algorithm1" else "compatible"
+        _check_choice("position_form", position_form, ("compatible", "intuitive"))
+        self.dt = _check_positive("dt", dt)
+        self.h = _check_positive("h", h)
+        self.ex_max = _check_positive("ex_max", ex_max)
+        self.damping = _check_positive("damping", damping, allow_zero=True)
+        self.envelope = _check_positive("envelope", envelope, allow_zero=True)
+        self.limits = limits
+        self.scheme: Scheme = scheme
+        self.displaced: DisplacedChoice = displaced
+        self.law: Law = law
+        self.variant: UVariant = variant
+        self.position_form: PositionForm = position_form
+        self.stop_test: StopTest = stop_test
+
+    @property
+    def n(self) -> int:
+        """Number of joints."""
+        return self.limits.n
+
+    # -- step 1: the constraints -------------------------------------------------
+
+    def constraints(self, q: FloatArray, v_prev: FloatArray, obstacles: Obstacles | None = None) -> Constraints:
+        """Joint box (7)-(9), obstacle rows (5) and the braking (16)-(17) of one iteration."""
+        lim, dt = self.limits, self.dt
+        lower, upper = joint_box(q, v_prev, lim, dt, self.position_form, self.variant)
+        v_dec = max_deceleration_velocity(v_prev, lim, dt)
+        batch = q.shape[:-1]
+        if obstacles is None or obstacles.count == 0:
+            empty_rows = np.zeros(batch + (0, self.n))
+            none = np.zeros(batch + (0,), dtype=bool)
+            return Constraints(
+                lower, upper, v_dec, empty_rows, np.zeros(batch + (0,)), none, np.zeros(batch + (self.n,), dtype=bool)
+            )
+        rows, row_limits = obstacle_rows(obstacles, dt)
+        if self.scheme == "algorithm1":
+            triggered = np.zeros(obstacles.distance.shape, dtype=bool)
+            return Constraints(
+                lower, upper, v_dec, rows, row_limits, triggered, np.zeros(batch + (self.n,), dtype=bool)
+            )
+        if self.stop_test == "paper":
+            d_stop = paper_stop_distance(obstacles, q, v_prev, lim, dt)
+            moves_pair = np.abs(rows) > 1e-9
+        else:
+            if obstacles.reach is None:
+                raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
+            d_stop = stop_travel_bound(obstacles.reach, lower, upper, lim, dt)
+            moves_pair = np.broadcast_to(obstacles.reach > 0.0, rows.shape)
+        triggered = obstacles.distance - d_stop < self.envelope
+        braking = braking_joints(triggered, moves_pair)
+        lower, upper = brake_bounds(lower, upper, braking, v_prev, v_dec, pin=self.stop_test == "bound")
+        return Constraints(lower, upper, v_dec, rows, row_limits, triggered, braking)
+
+    # -- the two kinds of request ----------------------------------------------------
+
+    def operational(
+        self,
+        q: FloatArray,
+        v_prev: FloatArray,
+        jacobian: FloatArray,
+        target: FloatArray,
+        forward: Callable[[FloatArray], FloatArray],
+        obstacles: Obstacles | None = None,
+        secondary: Task | None = None,
+    ) -> FilterResult:
+        r"""Filter an operational request: reach ``target`` (..., m) [m].
+
+        Args:
+            q, v_prev: joint positions [rad] and previous command [rad/s], (..., n).
+            jacobian: task Jacobian at ``q(k)`` [m/rad], (..., m, n); it is not
+                recomputed at ``q_b`` (III-D-3).
+            target: desired task position ``X_des`` [m], (..., m).
+            forward: ``q' -> X(q')``, forward kinematics of the task, (..., m).
+            obstacles: obstacle pairs at ``q(k)``, or ``None``.
+            secondary: an optional second-priority task ``(J₂, ẋ₂)`` (23), whose
+                velocity ``ẋ₂`` is counted from ``q(k)``: from ``q_b`` the filter
+                asks for ``ẋ₂ - J₂·v_b0``.
+        """
+        self._check_state(q, v_prev)
+        c = self.constraints(q, v_prev, obstacles)
+        v_b0 = self._displaced_velocity(c)
+        error = target - forward(q + v_b0 * self.dt)
+        xdot_b = self._saturated_velocity(error)  # (22)
+        tasks: list[Task] = [(jacobian, xdot_b)]
+        if secondary is not None:
+            j2, x2 = secondary
+            tasks.append((j2, x2 - (j2 @ v_b0[..., None])[..., 0]))
+        weights = normalised_weights(c.upper - c.lower)
+        if self.law == "passive" and self.scheme == "displaced":
+            v_b, passive_j, passive_o, iterations = self._passive_avoidance(tasks, weights, v_b0, c)
+        else:
+            v_b = prioritized_ivk(tasks, weights, self.damping)
+            passive_j = np.zeros(v_b.shape, dtype=bool)
+            passive_o = np.zeros(c.row_limits.shape, dtype=bool)
+            iterations = 1
+        return self._finish(c, v_b0, v_b, passive_j, passive_o, iterations)
+
+    def joint_velocity(
+        self, q: FloatArray, v_prev: FloatArray, v_des: FloatArray, obstacles: Obstacles | None = None
+    ) -> FilterResult:
+        r"""Filter a joint-velocity request ``v_des`` [rad/s], (..., n).
+
+        The task is ``J = I`` with target ``q + v_des·dt``: ``v_b = v_des - v_b0``
+        and ``v(k) = v_b0 + p·(v_des - v_b0)``, which is ``v_des`` itself
+        whenever ``v_des`` satisfies every row.
+        """
+        self._check_state(q, v_prev)
+        if v_des.shape != q.shape:
+            raise InvalidStateError(f"v_des must have shape {q.shape}, got {v_des.shape}")
+        c = self.constraints(q, v_prev, obstacles)
+        v_b0 = self._displaced_velocity(c)
+        v_b = v_des - v_b0
+        none_j = np.zeros(v_b.shape, dtype=bool)
+        none_o = np.zeros(c.row_limits.shape, dtype=bool)
+        result = self._finish(c, v_b0, v_b, none_j, none_o, 1)
+        # Admissible requests come back bit for bit (v_b0 + (v_des - v_b0) may round).
+        exact = (result.p == 1.0) & ~result.fallback
+        np.copyto(result.command, v_des, where=exact[..., None])
+        return result
+
+    # -- steps 2 to 4 -------------------------------------------------------------------
+
+    def _displaced_velocity(self, c: Constraints) -> FloatArray:
+        if self.scheme == "algorithm1":
+            return np.zeros(c.lower.shape)
+        return displaced_velocity(c.lower, c.upper, c.v_dec, self.displaced)
+
+    def _saturated_velocity(self, error: FloatArray) -> FloatArray:
+        r"""(22) **[corrected]**: ``ẋ = e_b/‖e_b‖·min(h, ‖e_b‖/dt)`` [m/s]."""
+        norm = np.linalg.norm(error, axis=-1, keepdims=True)
+        speed = np.minimum(self.h, norm / self.dt)
+        return np.divide(error * speed, norm, out=np.zeros_like(error), where=norm > 0.0)
+
+    def _row_exceedances(self, v_b: FloatArray, v_b0: FloatArray, c: Constraints) -> tuple[FloatArray, FloatArray]:
+        ex_box = box_exceedance(v_b, v_b0, c.lower, c.upper)
+        if not c.row_limits.shape[-1]:
+            return ex_box, c.row_limits
+        room = c.row_limits - (c.rows @ v_b0[..., None])[..., 0]  # L_b (25)
+        return ex_box, exceedance((c.rows @ v_b[..., None])[..., 0], room)
+
+    def _passive_avoidance(
+        self, tasks: list[Task], weights: FloatArray, v_b0: FloatArray, c: Constraints
+    ) -> tuple[FloatArray, np.ndarray, np.ndarray, int]:
+        r"""Passive avoidance ([9] of the paper): freeze the rows that exceed ``ex_max``.
+
+        A passive box row freezes its joint at ``q_b`` (weight 0, so exactly no
+        share); passive obstacle rows form a top-priority level ``J_p·v_b = 0``.
+        Each iteration adds the row of largest exceedance, until none exceeds
+        ``ex_max`` or every row is passive.
+        """
+        batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
+        passive_j = np.zeros(batch + (n,), dtype=bool)
+        passive_o = np.zeros(batch + (m,), dtype=bool)
+        done = np.zeros(batch, dtype=bool)
+        v_b = np.zeros(batch + (n,))
+        iterations = 0
+        for _ in range(n + m + 1):
+            iterations += 1
+            level: list[Task] = []
+            if passive_o.any():
+                level.append((c.rows * passive_o[..., None], np.zeros(batch + (m,))))
+            w = np.where(passive_j, 0.0, weights)
+            v_b = np.where(done[..., None], v_b, prioritized_ivk(level + tasks, w, self.damping))
+            ex_box, ex_obs = self._row_exceedances(v_b, v_b0, c)
+            ex = np.concatenate([np.where(passive_j, 0.0, ex_box), np.where(passive_o, 0.0, ex_obs)], axis=-1)
+            worst = np.argmax(ex, axis=-1)
+            grow = ~done & (np.take_along_axis(ex, worst[..., None], axis=-1)[..., 0] > self.ex_max)
+            if not grow.any():
+                break
+            chosen = grow[..., None] & (np.arange(n + m) == worst[..., None])
+            passive_j |= chosen[..., :n]
+            passive_o |= chosen[..., n:]
+            done |= ~grow
+        return v_b, passive_j, passive_o, iterations
+
+    def _finish(
+        self,
+        c: Constraints,
+        v_b0: FloatArray,
+        v_b: FloatArray,
+        passive_j: np.ndarray,
+        passive_o: np.ndarray,
+        iterations: int,
+    ) -> FilterResult:
+        ex_box, ex_obs = self._row_exceedances(v_b, v_b0, c)
+        p = scale_factor(ex_box, ex_obs)  # (26)
+        command = displaced_command(v_b0, p, v_b)  # (19)
+        tol = BOX_TOLERANCE
+        if self.scheme == "displaced":
+            empty = np.any(c.lower > c.upper + tol, axis=-1)
+            room = c.row_limits - (c.rows @ v_b0[..., None])[..., 0]
+            fallback = empty | np.any(room < -tol, axis=-1)
+            if fallback.any():
+                command = np.where(fallback[..., None], c.v_dec, command)
+        else:
+            fallback = np.zeros(p.shape, dtype=bool)
+        row_velocity = (c.rows @ command[..., None])[..., 0]
+        over_box = (command > c.upper + tol) | (command < c.lower - tol)
+        over_rows = row_velocity > c.row_limits + tol
+        incompatible = np.any(over_box, axis=-1) | np.any(over_rows, axis=-1)
+        active_j = (command >= c.upper - tol) | (command <= c.lower + tol)
+        active_o = row_velocity >= c.row_limits - tol
+        return FilterResult(
+            command=command,
+            lower=c.lower,
+            upper=c.upper,
+            v_b0=v_b0,
+            v_b=v_b,
+            p=p,
+            braking=c.braking,
+            triggered=c.triggered,
+            passive_joints=passive_j,
+            passive_obstacles=passive_o,
+            active_joints=active_j,
+            active_obstacles=active_o,
+            fallback=fallback,
+            incompatible=incompatible,
+            iterations=iterations,
+        )
+
+    def _check_state(self, q: FloatArray, v_prev: FloatArray) -> None:
+        if q.shape[-1:] != (self.n,) or v_prev.shape != q.shape:
+            raise InvalidStateError(
+                f"q and v_prev must have the same shape (..., {self.n}); got {q.shape} and {v_prev.shape}"
+            )
+
+
+def _check_choice(name: str, value: object, allowed: tuple[str, ...]) -> None:
+    if value not in allowed:
+        raise InvalidConfigError(f"{name} must be one of {allowed}, got {value!r}")
+
+
+def _check_positive(name: str, value: float, allow_zero: bool = False) -> float:
+    try:
+        x = float(value)
+    except (TypeError, ValueError) as exc:
+        raise InvalidConfigError(f"{name} must be a number, got {value!r}") from exc
+    ok = np.isfinite(x) and (x >= 0.0 if allow_zero else x > 0.0)
+    if not ok:
+        rel = ">= 0" if allow_zero else "> 0"
+        raise InvalidConfigError(f"{name} must be finite and {rel}, got {value!r}")
+    return x
