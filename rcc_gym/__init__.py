@@ -18,3 +18,7 @@ __all__ = [
     "RccGymError",
     "__version__",
 ]
+
+from rcc_gym.envs.registration import register_envs as _register_envs
+
+_register_envs()

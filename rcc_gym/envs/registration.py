@@ -1,0 +1,104 @@
+"""Env factories and the ids registered on ``import rcc_gym``."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
+
+import gymnasium as gym
+
+from rcc_gym.envs.reach import ArmReachEnv
+from rcc_gym.errors import InvalidConfigError
+from rcc_gym.robots.specs import ARM_3R, ARM_7R, ARM_7R_WALL, RobotSpec
+
+ROBOTS: dict[str, RobotSpec] = {"3r": ARM_3R, "7r": ARM_7R, "7r_wall": ARM_7R_WALL}
+
+PAPER_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
+    # IV-A: q_b at the centre (20), two-task hierarchy (23), h = 10 m/s.
+    "3r": {},
+    "7r": {},
+    # IV-B: q_b at the maximal deceleration (21), passive avoidance with ex_max = 1e3, e = 1 cm.
+    "7r_wall": {"displaced": "max_deceleration", "law": "passive", "ex_max": 1e3, "envelope": 0.01},
+}
+"""Options of :class:`~rcc_gym.wrappers.SafetyFilter` per arm: the paper's simulations."""
+
+
+def _filters() -> dict[str, Callable[..., gym.Env]]:
+    from rcc_gym.wrappers import ClipFilter, SafetyFilter
+
+    def intuitive(env: gym.Env, **kw: Any) -> gym.Env:
+        return SafetyFilter(env, **({"scheme": "algorithm1"} | kw))
+
+    def qp(env: gym.Env, **kw: Any) -> gym.Env:
+        from rcc_gym.wrappers.qp_filter import QPFilter
+
+        return QPFilter(env, **kw)
+
+    def mink(env: gym.Env, **kw: Any) -> gym.Env:
+        from rcc_gym.wrappers.mink_filter import MinkFilter
+
+        return MinkFilter(env, **kw)
+
+    return {"rcc": SafetyFilter, "intuitive": intuitive, "clip": ClipFilter, "qp": qp, "mink": mink}
+
+
+FILTER_NAMES = ("none", "clip", "intuitive", "qp", "mink", "rcc")
+
+
+def make_env(
+    robot: str | None = "3r",
+    safety_filter: str | None = "rcc",
+    filter_kwargs: dict[str, Any] | None = None,
+    *,
+    model_path: str | None = None,
+    ee_site: str = "ee",
+    velocity_limits: tuple[Any, Any] | None = None,
+    acceleration_limits: tuple[Any, Any] | None = None,
+    task_axes: tuple[int, ...] = (0, 1, 2),
+    obstacle_geoms: tuple[str, ...] = (),
+    **env_kwargs: Any,
+) -> gym.Env:
+    """Build an arm-reaching env, wrapped in the named safety filter.
+
+    Args:
+        robot: ``"3r"``, ``"7r"``, ``"7r_wall"``, or ``None`` for your own arm
+            (then ``model_path``, ``velocity_limits`` and ``acceleration_limits``
+            are required).
+        safety_filter: one of :data:`FILTER_NAMES`; ``None`` or ``"none"`` gives the raw arm.
+        filter_kwargs: options of the filter, over the paper's for that arm.
+        model_path, ee_site, velocity_limits, acceleration_limits, task_axes,
+            obstacle_geoms: your own arm (see :class:`~rcc_gym.robots.specs.RobotSpec`).
+        env_kwargs: passed to :class:`~rcc_gym.envs.reach.ArmReachEnv`.
+    """
+    if robot is None:
+        if model_path is None or velocity_limits is None or acceleration_limits is None:
+            raise InvalidConfigError("a custom arm needs model_path, velocity_limits and acceleration_limits")
+        spec = RobotSpec(model_path, ee_site, tuple(velocity_limits), tuple(acceleration_limits),
+                         tuple(task_axes), tuple(obstacle_geoms))
+        defaults: dict[str, Any] = {}
+    elif robot in ROBOTS:
+        spec, defaults = ROBOTS[robot], PAPER_FILTER_OPTIONS[robot]
+    else:
+        raise InvalidConfigError(f"robot must be one of {sorted(ROBOTS)} or None, got {robot!r}")
+    env = ArmReachEnv(spec, **env_kwargs)
+    if safety_filter is None or safety_filter == "none":
+        return env
+    filters = _filters()
+    if safety_filter not in filters:
+        raise InvalidConfigError(f"safety_filter must be one of {FILTER_NAMES} or None, got {safety_filter!r}")
+    options = filter_kwargs or {}
+    if safety_filter in ("rcc", "intuitive"):
+        options = defaults | options
+    return filters[safety_filter](env, **options)
+
+
+ENV_IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0", "RCC-Arm-v0")
+MAX_EPISODE_STEPS = 300
+
+
+def register_envs() -> None:
+    """Register the env ids (idempotent)."""
+    entry = "rcc_gym.envs.registration:make_env"
+    for env_id, robot in zip(ENV_IDS, ("3r", "7r", "7r_wall", None), strict=True):
+        if env_id not in gym.registry:
+            gym.register(env_id, entry_point=entry, max_episode_steps=MAX_EPISODE_STEPS, kwargs={"robot": robot})

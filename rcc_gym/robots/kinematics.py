@@ -1,0 +1,180 @@
+r"""A thin kinematics layer over MuJoCo: end effector, Jacobians, distances.
+
+Everything the filter needs is computed by MuJoCo itself: forward kinematics
+(``mj_kinematics``), the end-effector Jacobian (``mj_jacSite``), signed
+distances and closest points between link capsules and obstacles
+(``mj_geomDistance``) and their point Jacobians (``mj_jac``). Configurations
+other than the env's (``q_b``, ``q_stop``) are evaluated on a separate
+``MjData``, so the env's state is never disturbed.
+
+The arm's joints must be hinges and be the first ``n`` entries of ``qpos``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import mujoco
+import numpy as np
+
+from rcc_gym.control import JointLimits, Obstacles
+from rcc_gym.control.limits import FloatArray
+from rcc_gym.errors import InvalidConfigError
+
+DISTANCE_HORIZON = 10.0
+"""Largest distance [m] that ``mj_geomDistance`` resolves; farther pairs read this value."""
+
+
+class ArmKinematics:
+    """Kinematics of one arm model.
+
+    Args:
+        model: the MuJoCo model; its ``njnt`` joints must all be hinges.
+        ee_site: name of the end-effector site.
+        task_axes: end-effector coordinates of the task (``(0, 1)`` for a planar arm).
+        obstacle_geoms: names of static geoms to keep clear of.
+    """
+
+    def __init__(
+        self,
+        model: mujoco.MjModel,
+        ee_site: str,
+        task_axes: Sequence[int] = (0, 1, 2),
+        obstacle_geoms: Sequence[str] = (),
+    ) -> None:
+        self.model = model
+        self.n = int(model.njnt)
+        if self.n == 0 or np.any(model.jnt_type != mujoco.mjtJoint.mjJNT_HINGE):
+            raise InvalidConfigError("model must have at least one joint, and every joint must be a hinge")
+        if not np.array_equal(model.jnt_qposadr, np.arange(self.n)):
+            raise InvalidConfigError("the arm's joints must be the first n entries of qpos")
+        self.site = _lookup(model, mujoco.mjtObj.mjOBJ_SITE, ee_site, "ee_site")
+        self.task_axes = np.array(task_axes, dtype=int)
+        if self.task_axes.ndim != 1 or not np.all(np.isin(self.task_axes, (0, 1, 2))) or not len(self.task_axes):
+            raise InvalidConfigError(f"task_axes must be distinct indices among 0, 1, 2; got {task_axes!r}")
+        self.obstacles = np.array([_lookup(model, mujoco.mjtObj.mjOBJ_GEOM, g, "obstacle_geoms") for g in obstacle_geoms],
+                                  dtype=int)
+        self.links = self._collision_links()
+        self.pairs = np.array([(g, o) for o in self.obstacles for g in self.links], dtype=int).reshape(-1, 2)
+        self._scratch = mujoco.MjData(model)
+        self._fromto = np.zeros(6)
+        self._jacp = np.zeros((3, model.nv))
+        self._local = np.zeros((len(self.pairs), 3))  # closest points A in their body frames
+        self.reach = self._reach()
+
+    # -- limits --------------------------------------------------------------------
+
+    def position_limits(self) -> tuple[FloatArray, FloatArray]:
+        """Joint ranges of the model [rad], shapes (n,); unlimited joints are an error."""
+        if not np.all(self.model.jnt_limited):
+            raise InvalidConfigError("every arm joint needs a range (position limits)")
+        rng = np.array(self.model.jnt_range, dtype=float)
+        return rng[:, 0].copy(), rng[:, 1].copy()
+
+    def joint_limits(self, velocity: tuple[object, object], acceleration: tuple[object, object]) -> JointLimits:
+        """:class:`JointLimits` from the model's ranges and the given velocity/acceleration limits."""
+        q_min, q_max = self.position_limits()
+        return JointLimits(q_min, q_max, velocity[0], velocity[1], acceleration[0], acceleration[1])
+
+    # -- state ----------------------------------------------------------------------
+
+    def update(self, data: mujoco.MjData, q: FloatArray) -> None:
+        """Set the arm's joints to ``q`` [rad] and recompute positions (what ``mj_jac`` needs)."""
+        data.qpos[: self.n] = q
+        mujoco.mj_kinematics(self.model, data)
+        mujoco.mj_comPos(self.model, data)
+
+    def ee_position(self, data: mujoco.MjData) -> FloatArray:
+        """End-effector task coordinates [m], shape (m,)."""
+        return data.site_xpos[self.site][self.task_axes]
+
+    def ee_jacobian(self, data: mujoco.MjData) -> FloatArray:
+        """Translational end-effector Jacobian of the task [m/rad], shape (m, n)."""
+        mujoco.mj_jacSite(self.model, data, self._jacp, None, self.site)
+        return self._jacp[self.task_axes, : self.n].copy()
+
+    def forward(self, q: FloatArray) -> FloatArray:
+        """End-effector task coordinates at another configuration ``q`` [m] (scratch data)."""
+        self.update(self._scratch, q)
+        return self.ee_position(self._scratch).copy()
+
+    # -- obstacles -----------------------------------------------------------------
+
+    def distances(self, data: mujoco.MjData) -> FloatArray:
+        """Signed distance [m] of every link/obstacle pair, shape (m,)."""
+        return np.array([mujoco.mj_geomDistance(self.model, data, g, o, DISTANCE_HORIZON, None) for g, o in self.pairs])
+
+    def obstacle_pairs(self, data: mujoco.MjData) -> Obstacles:
+        """Distances, normals, closest points and point Jacobians of every pair, for (5), (15)-(17)."""
+        m = len(self.pairs)
+        dist, normal = np.empty(m), np.empty((m, 3))
+        point, jac = np.empty((m, 3)), np.empty((m, 3, self.n))
+        for i, (g, o) in enumerate(self.pairs):
+            d = mujoco.mj_geomDistance(self.model, data, g, o, DISTANCE_HORIZON, self._fromto)
+            a, b = self._fromto[:3], self._fromto[3:]
+            gap = b - a
+            norm = np.linalg.norm(gap)
+            if norm > 1e-12:
+                # fromto runs from the link to the obstacle when apart, and the other way when
+                # they overlap; n must point toward the obstacle in both cases.
+                normal[i] = np.sign(d) * gap / norm if d != 0.0 else gap / norm
+            else:
+                centre = data.geom_xpos[o] - a
+                normal[i] = centre / max(np.linalg.norm(centre), 1e-12)
+            body = self.model.geom_bodyid[g]
+            mujoco.mj_jac(self.model, data, self._jacp, None, a, body)
+            dist[i], point[i], jac[i] = d, a, self._jacp[:, : self.n]
+            self._local[i] = data.xmat[body].reshape(3, 3).T @ (a - data.xpos[body])
+        local = self._local.copy()
+        bodies = self.model.geom_bodyid[self.pairs[:, 0]] if m else np.zeros(0, dtype=int)
+
+        def positions_at(q: FloatArray) -> FloatArray:
+            self.update(self._scratch, q)
+            rot = self._scratch.xmat[bodies].reshape(-1, 3, 3)
+            return self._scratch.xpos[bodies] + np.einsum("mij,mj->mi", rot, local)
+
+        return Obstacles(dist, normal, jac, point, positions_at, self.reach)
+
+    # -- model structure -------------------------------------------------------------
+
+    def _collision_links(self) -> FloatArray:
+        m = self.model
+        moving = [g for g in range(m.ngeom) if self._joint_chain(m.geom_bodyid[g]) and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        return np.array(moving, dtype=int)
+
+    def _joint_chain(self, body: int) -> list[int]:
+        """Joints that move ``body``, from the base outward."""
+        chain: list[int] = []
+        while body > 0:
+            start, count = self.model.body_jntadr[body], self.model.body_jntnum[body]
+            chain[:0] = list(range(start, start + count))
+            body = self.model.body_parentid[body]
+        return chain
+
+    def _reach(self) -> FloatArray:
+        r"""``reach[g, j]``: bound on the distance from joint j's axis to pair g's geom [m].
+
+        The distance between consecutive joint anchors of a chain is fixed, and
+        so is the distance from the last anchor to any point of the geom, which
+        is at most ``|centre - anchor| + rbound``. Their sum from joint j bounds
+        the distance from the anchor of j (so from its axis) to any point of the
+        geom in every configuration (triangle inequality).
+        """
+        data = mujoco.MjData(self.model)
+        self.update(data, np.zeros(self.n))
+        reach = np.zeros((len(self.pairs), self.n))
+        for i, (g, _) in enumerate(self.pairs):
+            chain = self._joint_chain(self.model.geom_bodyid[g])
+            anchors = data.xanchor[chain]
+            tail = np.linalg.norm(data.geom_xpos[g] - anchors[-1]) + self.model.geom_rbound[g]
+            hops = np.linalg.norm(np.diff(anchors, axis=0), axis=1)
+            # distance bound from joint chain[k]: hops from k to the end, then the tail
+            reach[i, chain] = np.concatenate([np.cumsum(hops[::-1])[::-1], [0.0]]) + tail
+        return reach
+
+
+def _lookup(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, arg: str) -> int:
+    idx = mujoco.mj_name2id(model, kind, name)
+    if idx < 0:
+        raise InvalidConfigError(f"{arg}: the model has no {kind.name[6:].lower()} named {name!r}")
+    return int(idx)

@@ -1,0 +1,66 @@
+r"""The arms of the paper, as data: MJCF file, end-effector site, limits.
+
+Position limits are the joint ranges of the MJCF model; velocity and
+acceleration limits are not part of MJCF and live here, their one source of
+truth. ``task_axes`` selects the controlled end-effector coordinates (x, y for
+the planar arm; x, y, z otherwise).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from importlib import resources
+
+import numpy as np
+
+ASSETS = resources.files("rcc_gym") / "assets"
+
+
+@dataclass(frozen=True)
+class RobotSpec:
+    """Everything the envs need to know about one arm.
+
+    Attributes:
+        model_path: path of the MJCF file.
+        ee_site: name of the end-effector site.
+        velocity_limits: ``(v_min, v_max)`` [rad/s], each shape (n,) or scalar.
+        acceleration_limits: ``(a_min, a_max)`` [rad/s²], each shape (n,) or scalar.
+        task_axes: indices of the controlled end-effector coordinates.
+        obstacle_geoms: names of static obstacle geoms (the wall).
+        ee_speed: end-effector speed [m/s] of an operational action of norm 1 per axis.
+    """
+
+    model_path: str
+    ee_site: str
+    velocity_limits: tuple[object, object]
+    acceleration_limits: tuple[object, object]
+    task_axes: tuple[int, ...] = (0, 1, 2)
+    obstacle_geoms: tuple[str, ...] = field(default_factory=tuple)
+    ee_speed: float = 0.5
+
+
+ARM_3R = RobotSpec(
+    model_path=str(ASSETS / "arm3r.xml"),
+    ee_site="ee",
+    velocity_limits=(-np.array([1.0, 1.0, 1.5]), np.array([1.0, 1.0, 1.5])),
+    acceleration_limits=(-5.0, 5.0),
+    task_axes=(0, 1),
+)
+"""The paper's 3R planar arm (IV-A)."""
+
+ARM_7R = RobotSpec(
+    model_path=str(ASSETS / "arm7r.xml"),
+    ee_site="ee",
+    velocity_limits=(-1.5, 1.5),
+    acceleration_limits=(-10.0, 10.0),
+)
+"""A 7R anthropomorphic arm with the paper's IV-B limits."""
+
+ARM_7R_WALL = RobotSpec(
+    model_path=str(ASSETS / "arm7r_wall.xml"),
+    ee_site="ee",
+    velocity_limits=(-1.5, 1.5),
+    acceleration_limits=(-10.0, 10.0),
+    obstacle_geoms=("wall",),
+)
+"""The 7R arm in front of a wall (IV-B)."""

@@ -1,0 +1,58 @@
+"""The common shape of every action filter: action -> joint command -> executed step."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from rcc_gym.control.limits import FloatArray
+from rcc_gym.envs.reach import ArmReachEnv
+from rcc_gym.errors import InvalidConfigError
+
+
+class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
+    """Base of the filters: turns a validated action into the joint command to execute.
+
+    The wrapper must sit directly on an :class:`~rcc_gym.envs.reach.ArmReachEnv`
+    (``gym.make`` puts it there, inside ``TimeLimit`` and SB3's ``Monitor``). Its
+    ``step`` validates a copy of the action (the caller's array is never
+    edited), asks :meth:`command` for the joint velocity, and has the env
+    execute it; the env, not the filter, accounts for violations. The filter's
+    memory is the env's current velocity ``env.v`` (the previous command).
+    """
+
+    name = "base"
+
+    def __init__(self, env: gym.Env, **kwargs: Any) -> None:
+        gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
+        gym.Wrapper.__init__(self, env)
+        if not isinstance(env, ArmReachEnv):
+            raise InvalidConfigError(f"{type(self).__name__} must wrap an ArmReachEnv directly, got {env!r}")
+        self.arm: ArmReachEnv = env
+
+    def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
+        """Joint command [rad/s] for a validated action, and the filter's info entries."""
+        raise NotImplementedError
+
+    def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        checked = self.arm.check_action(action)
+        v, filter_info = self.command(checked)
+        obs, reward, terminated, truncated, info = self.arm.execute(v)
+        info.update(filter_info)
+        return obs, reward, terminated, truncated, info
+
+    def desired_target(self, action: np.ndarray) -> FloatArray:
+        """Task position one period ahead at the asked end-effector velocity [m]."""
+        return self.arm.ee_position + self.arm.ee_velocity_request(action) * self.arm.dt
+
+
+class ClipFilter(CommandFilter):
+    """Naive per-joint clipping of the raw command to the velocity limits (7) only."""
+
+    name = "clip"
+
+    def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
+        lim = self.arm.limits
+        return np.clip(self.arm.raw_command(action), lim.v_min, lim.v_max), {}
