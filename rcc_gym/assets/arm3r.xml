@@ -14,7 +14,7 @@
     <material name="joint" rgba="0.2 0.2 0.2 1"/>
   </asset>
   <worldbody>
-    <light pos="0 0 3" dir="0 0 -1"/>
+    <light pos="0 0 3" dir="0 0 -1" diffuse="0.5 0.5 0.5" specular="0.1 0.1 0.1"/>
     <geom name="floor" type="plane" size="1.2 1.2 0.01" pos="0 0 -0.05" material="grid" contype="0" conaffinity="0"/>
     <camera name="overview" pos="0 0 2.4" xyaxes="1 0 0 0 1 0"/>
     <body name="link1">

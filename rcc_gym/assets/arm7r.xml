@@ -22,7 +22,8 @@
   <worldbody>
     <light pos="0.5 -1 3" dir="-0.2 0.3 -1"/>
     <geom name="floor" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="0"/>
-    <camera name="overview" pos="1.9 -1.5 1.4" xyaxes="0.62 0.78 0 -0.3 0.24 0.92"/>
+    <body name="lookat" pos="0.35 0 0.4"/>
+    <camera name="overview" pos="1.7 -1.5 1.3" mode="targetbody" target="lookat"/>
     <body name="base">
       <geom name="base" type="cylinder" size="0.07 0.05" pos="0 0 0.05" material="joint" contype="0" conaffinity="0"/>
       <body name="link1" pos="0 0 0.1">

@@ -22,7 +22,8 @@
   <worldbody>
     <light pos="0.5 -1 3" dir="-0.2 0.3 -1"/>
     <geom name="floor" type="plane" size="1.5 1.5 0.01" material="grid" contype="0" conaffinity="0"/>
-    <camera name="overview" pos="1.9 -1.5 1.4" xyaxes="0.62 0.78 0 -0.3 0.24 0.92"/>
+    <body name="lookat" pos="0.35 0 0.4"/>
+    <camera name="overview" pos="1.7 -1.5 1.3" mode="targetbody" target="lookat"/>
     <!-- The wall of RCC-7R-Wall-v0: 2 cm thick, in the plane x = 0.45 m, 0.6 m wide and 0.8 m
          high, so that part of the reachable workspace (x > 0.46 m, |y| < 0.3 m) lies behind it. -->
     <geom name="wall" type="box" size="0.01 0.3 0.4" pos="0.45 0 0.4" material="wall"/>

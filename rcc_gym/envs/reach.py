@@ -159,8 +159,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
         act_dim = self.m if action_type == "operational" else self.n
         self.action_space = spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
-        bound = np.concatenate([np.full(self.n, OBS_BOUNDS[0]), np.full(self.n, OBS_BOUNDS[1]),
-                                np.full(3 * self.m, OBS_BOUNDS[2])]).astype(np.float32)
+        bound = np.concatenate(
+            [np.full(self.n, OBS_BOUNDS[0]), np.full(self.n, OBS_BOUNDS[1]), np.full(3 * self.m, OBS_BOUNDS[2])]
+        ).astype(np.float32)
         self.observation_space = spaces.Box(-bound, bound, dtype=np.float32)
 
         self.q = np.zeros(self.n)
@@ -225,13 +226,14 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             return None
         if self.render_mode == "human":
             if self._viewer is None:
-                import mujoco.viewer
+                from mujoco import viewer
 
-                self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+                self._viewer = viewer.launch_passive(self.model, self.data)
             self._viewer.sync()
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+        mujoco.mj_camlight(self.model, self.data)  # cameras and lights: not part of mj_kinematics
         self._renderer.update_scene(self.data, camera="overview")
         return self._renderer.render().copy()
 

@@ -73,8 +73,14 @@ def make_env(
     if robot is None:
         if model_path is None or velocity_limits is None or acceleration_limits is None:
             raise InvalidConfigError("a custom arm needs model_path, velocity_limits and acceleration_limits")
-        spec = RobotSpec(model_path, ee_site, tuple(velocity_limits), tuple(acceleration_limits),
-                         tuple(task_axes), tuple(obstacle_geoms))
+        spec = RobotSpec(
+            model_path,
+            ee_site,
+            tuple(velocity_limits),
+            tuple(acceleration_limits),
+            tuple(task_axes),
+            tuple(obstacle_geoms),
+        )
         defaults: dict[str, Any] = {}
     elif robot in ROBOTS:
         spec, defaults = ROBOTS[robot], PAPER_FILTER_OPTIONS[robot]

@@ -52,8 +52,9 @@ class ArmKinematics:
         self.task_axes = np.array(task_axes, dtype=int)
         if self.task_axes.ndim != 1 or not np.all(np.isin(self.task_axes, (0, 1, 2))) or not len(self.task_axes):
             raise InvalidConfigError(f"task_axes must be distinct indices among 0, 1, 2; got {task_axes!r}")
-        self.obstacles = np.array([_lookup(model, mujoco.mjtObj.mjOBJ_GEOM, g, "obstacle_geoms") for g in obstacle_geoms],
-                                  dtype=int)
+        self.obstacles = np.array(
+            [_lookup(model, mujoco.mjtObj.mjOBJ_GEOM, g, "obstacle_geoms") for g in obstacle_geoms], dtype=int
+        )
         self.links = self._collision_links()
         self.pairs = np.array([(g, o) for o in self.obstacles for g in self.links], dtype=int).reshape(-1, 2)
         self._scratch = mujoco.MjData(model)
@@ -139,7 +140,11 @@ class ArmKinematics:
 
     def _collision_links(self) -> FloatArray:
         m = self.model
-        moving = [g for g in range(m.ngeom) if self._joint_chain(m.geom_bodyid[g]) and (m.geom_contype[g] or m.geom_conaffinity[g])]
+        moving = [
+            g
+            for g in range(m.ngeom)
+            if self._joint_chain(m.geom_bodyid[g]) and (m.geom_contype[g] or m.geom_conaffinity[g])
+        ]
         return np.array(moving, dtype=int)
 
     def _joint_chain(self, body: int) -> list[int]:

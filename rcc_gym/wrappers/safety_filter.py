@@ -47,8 +47,18 @@ class SafetyFilter(CommandFilter):
         envelope: float = 0.01,
         stop_test: str = "paper",
     ) -> None:
-        options = dict(scheme=scheme, displaced=displaced, law=law, h=h, damping=damping, ex_max=ex_max,
-                       variant=variant, position_form=position_form, envelope=envelope, stop_test=stop_test)
+        options = dict(
+            scheme=scheme,
+            displaced=displaced,
+            law=law,
+            h=h,
+            damping=damping,
+            ex_max=ex_max,
+            variant=variant,
+            position_form=position_form,
+            envelope=envelope,
+            stop_test=stop_test,
+        )
         super().__init__(env, **options)
         self.filter = RccFilter(self.arm.limits, self.arm.dt, **options)  # type: ignore[arg-type]
         self.fallbacks = 0
@@ -60,8 +70,9 @@ class SafetyFilter(CommandFilter):
         if arm.action_type == "joint_velocity":
             res = self.filter.joint_velocity(arm.q, arm.v, arm.joint_velocity_request(action), obstacles)
         else:
-            res = self.filter.operational(arm.q, arm.v, kin.ee_jacobian(arm.data), self.desired_target(action),
-                                          kin.forward, obstacles)
+            res = self.filter.operational(
+                arm.q, arm.v, kin.ee_jacobian(arm.data), self.desired_target(action), kin.forward, obstacles
+            )
         fallback = bool(res.fallback)
         self.fallbacks += fallback
         info = {
