@@ -2,7 +2,8 @@
      A 7-DOF anthropomorphic arm with KUKA-LWR-like proportions: base to shoulder
      0.31 m (a 0.10 m pedestal, then joint 1 about z and joint 2 about y, 0.21 m
      apart), shoulder to elbow 0.40 m (joints 3 z, 4 y), elbow to wrist 0.39 m
-     (joints 5 z, 6 y), wrist to flange 0.08 m (joint 7 z). All joint ranges are
+     (joints 5 z, 6 y), wrist to flange 0.08 m (joint 7 z), then a bent tool whose tip (the end-effector
+     site) sits 6 cm off joint 7's axis and 5 cm beyond the flange, so that joint 7 moves it. All joint ranges are
      the paper's +-pi/2; velocity and acceleration limits live in
      rcc_gym/robots/specs.py. One capsule per link is its collision geometry. -->
 <mujoco model="rcc_arm7r_wall">
@@ -49,8 +50,8 @@
                   <geom name="link6" type="capsule" fromto="0 0 0 0 0 0.04" size="0.03" material="link"/>
                   <body name="link7" pos="0 0 0.04">
                     <joint name="joint7" type="hinge" axis="0 0 1" range="-1.5707963267948966 1.5707963267948966"/>
-                    <geom name="link7" type="capsule" fromto="0 0 0 0 0 0.04" size="0.025" material="tool"/>
-                    <site name="ee" pos="0 0 0.04" size="0.01"/>
+                    <geom name="link7" type="capsule" fromto="0 0 0 0.06 0 0.05" size="0.02" material="tool"/>
+                    <site name="ee" pos="0.06 0 0.05" size="0.01"/>
                   </body>
                 </body>
               </body>

@@ -56,6 +56,7 @@ Episode end
 
 from __future__ import annotations
 
+import numbers
 from typing import Any, Literal
 
 import gymnasium as gym
@@ -125,7 +126,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     ) -> None:
         if action_type not in ("operational", "joint_velocity"):
             raise InvalidConfigError(f"action_type must be 'operational' or 'joint_velocity', got {action_type!r}")
-        if not (isinstance(dt, int | float) and np.isfinite(dt) and 0.0 < dt <= 1.0):
+        if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and np.isfinite(dt) and 0.0 < dt <= 1.0):
             raise InvalidConfigError(f"dt must be a number in (0, 1] s, got {dt!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidConfigError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
@@ -340,6 +341,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             pos = np.zeros(3)
             pos[self.kinematics.task_axes] = self.target
             self.data.mocap_pos[self._target_mocap] = pos
+            self.kinematics.update(self.data, self.q)  # a mocap pose reaches xpos (rendering) via mj_kinematics
 
     def _check_vector(self, name: str, value: Any, size: int, state: bool = False) -> FloatArray:
         error = InvalidStateError if state else InvalidConfigError

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import time
 from typing import Any
 
 import gymnasium as gym
@@ -31,6 +32,8 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         if not isinstance(env, ArmReachEnv):
             raise InvalidConfigError(f"{type(self).__name__} must wrap an ArmReachEnv directly, got {env!r}")
         self.arm: ArmReachEnv = env
+        self.command_seconds = 0.0  # wall time spent in command(), for benchmarks (kept out of info)
+        self.command_calls = 0
 
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         """Joint command [rad/s] for a validated action, and the filter's info entries."""
@@ -38,7 +41,10 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
 
     def step(self, action: Any) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
         checked = self.arm.check_action(action)
+        start = time.perf_counter()
         v, filter_info = self.command(checked)
+        self.command_seconds += time.perf_counter() - start
+        self.command_calls += 1
         obs, reward, terminated, truncated, info = self.arm.execute(v)
         info.update(filter_info)
         return obs, reward, terminated, truncated, info

@@ -1,0 +1,148 @@
+r"""Scripted operators and adversaries: ``agent(obs) -> action`` on any rcc env.
+
+Each operator is built for one env (it reads the env's action type, limits
+and kinematics through ``env.unwrapped``) and seeded; :meth:`Operator.reset`
+starts a new episode. They model what a filter must survive: an RL agent
+exploring at random, a person slamming a joystick, an adversary.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import gymnasium as gym
+import numpy as np
+
+from rcc_gym.envs.reach import ArmReachEnv
+
+
+class Operator:
+    """Base class: holds the env's base and a seeded generator."""
+
+    name = "operator"
+
+    def __init__(self, env: gym.Env, seed: int | None = None) -> None:
+        arm = env.unwrapped
+        if not isinstance(arm, ArmReachEnv):
+            raise TypeError(f"operators drive rcc_gym envs, got {arm!r}")
+        self.arm: ArmReachEnv = arm
+        self.shape = arm.action_space.shape
+        self.rng = np.random.default_rng(seed)
+
+    def reset(self) -> None:
+        """Start a new episode (called after ``env.reset``)."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        raise NotImplementedError
+
+
+class RandomOperator(Operator):
+    """Uniform actions in [-1, 1]: an RL agent's most random exploration."""
+
+    name = "random"
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return self.rng.uniform(-1.0, 1.0, self.shape).astype(np.float32)
+
+
+class BangBangOperator(Operator):
+    """Full-scale ±1 on every axis, each flipping with probability ``switch`` per step."""
+
+    name = "bangbang"
+
+    def __init__(self, env: gym.Env, seed: int | None = None, switch: float = 0.05) -> None:
+        super().__init__(env, seed)
+        self.switch = switch
+        self.reset()
+
+    def reset(self) -> None:
+        self.action = self.rng.choice([-1.0, 1.0], self.shape).astype(np.float32)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        flip = self.rng.random(self.shape) < self.switch
+        self.action = np.where(flip, -self.action, self.action).astype(np.float32)
+        return self.action.copy()
+
+
+class RecklessOperator(Operator):
+    r"""Full speed straight through the wall, or out of reach where there is none.
+
+    Operational: the end effector is driven at full speed (on its largest
+    axis) toward a point behind the wall's centre, as seen from the base
+    (wall env), or 3 m away in a random direction. Joint velocity: every joint
+    at full speed in a random direction held for the episode.
+    """
+
+    name = "reckless"
+
+    def __init__(self, env: gym.Env, seed: int | None = None) -> None:
+        super().__init__(env, seed)
+        self.goal: np.ndarray | None = None
+        self.direction: np.ndarray | None = None
+
+    def reset(self) -> None:
+        arm = self.arm
+        self.goal = self.direction = None
+        if arm.action_type == "joint_velocity":
+            self.direction = self.rng.choice([-1.0, 1.0], self.shape).astype(np.float32)
+        elif len(arm.kinematics.obstacles):
+            centre = arm.data.geom_xpos[arm.kinematics.obstacles[0]]
+            behind = centre + (centre - arm.data.xpos[0]) * np.array([1.0, 1.0, 0.0])
+            self.goal = behind[arm.kinematics.task_axes]
+        else:
+            d = self.rng.normal(size=arm.m)
+            self.goal = 3.0 * d / np.linalg.norm(d)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.goal is None and self.direction is None:
+            self.reset()
+        if self.direction is not None:
+            return self.direction.copy()
+        delta = self.goal - self.arm.ee_position
+        return (delta / max(np.max(np.abs(delta)), 1e-9)).astype(np.float32)
+
+
+class LimitSeekerOperator(Operator):
+    r"""Full speed toward the nearest joint limit of every joint.
+
+    Joint velocity: ``a_i = sign(q_i - mid_i)``. Operational: the end-effector
+    velocity that this joint motion would produce, ``J·sign(q - mid)``, scaled
+    to full speed on its largest axis.
+    """
+
+    name = "limit_seeker"
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        lim = self.arm.limits
+        toward = np.where(self.arm.q >= 0.5 * (lim.q_min + lim.q_max), 1.0, -1.0)
+        if self.arm.action_type == "joint_velocity":
+            return toward.astype(np.float32)
+        xdot = self.arm.kinematics.ee_jacobian(self.arm.data) @ toward
+        return (xdot / max(np.max(np.abs(xdot)), 1e-9)).astype(np.float32)
+
+
+class PolicyAgent:
+    """A trained stable-baselines3 policy loaded from a ``.zip`` (deterministic actions)."""
+
+    name = "policy"
+
+    def __init__(self, env: gym.Env, path: str, seed: int | None = None) -> None:
+        from stable_baselines3 import PPO, SAC
+
+        errors: list[str] = []
+        for algo in (SAC, PPO):
+            try:
+                self.model: Any = algo.load(path, device="cpu")
+                break
+            except Exception as exc:  # noqa: BLE001 - try the next algorithm, report all at the end
+                errors.append(f"{algo.__name__}: {exc}")
+        else:
+            raise ValueError(f"cannot load a PPO or SAC model from {path!r}: {'; '.join(errors)}")
+        self.name = path
+
+    def reset(self) -> None:
+        """Policies are memoryless."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        action, _ = self.model.predict(obs, deterministic=True)
+        return np.asarray(action, dtype=np.float32)
