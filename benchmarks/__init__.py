@@ -1,0 +1,1 @@
+"""Reproducible measurements (speed, and long safety runs), not tests."""
