@@ -158,6 +158,23 @@ def _plot(args: argparse.Namespace) -> int:
     return 0
 
 
+def _figures(args: argparse.Namespace) -> int:
+    from rcc_gym.figures.paper import make_fig8, make_fig10
+
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    fig8 = make_fig8(out)
+    fig10 = make_fig10(out)
+    try:
+        from rcc_gym.figures.fig11 import make_fig11
+    except ImportError:  # pragma: no cover - written with the core's tests
+        fig11 = None
+    else:
+        fig11 = make_fig11(out / "fig11_braking.png")
+    print(json.dumps({"fig8": fig8, "fig10": fig10, "fig11": fig11}, indent=2, default=str))
+    return 0
+
+
 def _core_3r(args: argparse.Namespace) -> int:
     from rcc_gym.scenarios import run_paper_3r
 
@@ -196,6 +213,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     plot.add_argument("file")
     plot.add_argument("--out", default=None)
     plot.set_defaults(func=_plot)
+    figs = sub.add_parser("figures", help="regenerate the paper's Fig. 8, 10 and 11")
+    figs.add_argument("--out", default="docs/figures")
+    figs.set_defaults(func=_figures)
     core = sub.add_parser("core-3r", help="the paper's 3R simulation at the level of the control law")
     core.set_defaults(func=_core_3r)
     args = parser.parse_args(argv)

@@ -53,6 +53,7 @@ ARM_7R = RobotSpec(
     ee_site="ee",
     velocity_limits=(-1.5, 1.5),
     acceleration_limits=(-10.0, 10.0),
+    ee_speed=1.0,
 )
 """A 7R anthropomorphic arm with the paper's IV-B limits."""
 
@@ -62,5 +63,6 @@ ARM_7R_WALL = RobotSpec(
     velocity_limits=(-1.5, 1.5),
     acceleration_limits=(-10.0, 10.0),
     obstacle_geoms=("wall",),
+    ee_speed=1.0,
 )
 """The 7R arm in front of a wall (IV-B)."""
