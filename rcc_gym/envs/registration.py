@@ -17,8 +17,16 @@ PAPER_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
     # IV-A: q_b at the centre (20), two-task hierarchy (23), h = 10 m/s.
     "3r": {},
     "7r": {},
-    # IV-B: q_b at the maximal deceleration (21), passive avoidance with ex_max = 1e3, e = 1 cm.
-    "7r_wall": {"displaced": "max_deceleration", "law": "passive", "ex_max": 1e3, "envelope": 0.01},
+    # IV-B: q_b at the maximal deceleration (21), passive avoidance with ex_max = 1e3, e = 1 cm;
+    # the obstacle test is the provable stop bound (docs/stop_bound.md) rather than the paper's
+    # heuristic (16), which can let a link graze the wall; stop_test="paper" gives the paper's.
+    "7r_wall": {
+        "displaced": "max_deceleration",
+        "law": "passive",
+        "ex_max": 1e3,
+        "envelope": 0.01,
+        "stop_test": "bound",
+    },
 }
 """Options of :class:`~rcc_gym.wrappers.SafetyFilter` per arm: the paper's simulations."""
 

@@ -50,7 +50,9 @@ def make_fig10(out: str | Path, steps: int = 300) -> dict[str, Any]:
     """Run IV-B with the paper's filter and with the raw arm; save ``fig10_7r_wall.png``."""
     records = {}
     for name in ("rcc", "none"):
-        env = gym.make("RCC-7R-Wall-v0", safety_filter=name, max_episode_steps=steps)
+        # the paper's own obstacle test (16), not the env's default stop bound
+        options = {"filter_kwargs": {"stop_test": "paper"}} if name == "rcc" else {}
+        env = gym.make("RCC-7R-Wall-v0", safety_filter=name, max_episode_steps=steps, **options)
         records[f"safety_filter={name!r}"] = run_episode(env, make_agent("paper", env))
         env.close()
     path = plot_episode(
