@@ -9,7 +9,7 @@ dimensions: joint vectors have shape (..., n).
 from rcc_gym.control.displaced import displaced_velocity
 from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter
 from rcc_gym.control.ivk import normalised_weights, prioritized_ivk, weighted_pinv
-from rcc_gym.control.joint_box import (
+from rcc_gym.control.bounds import (
     acceleration_bounds,
     compatible_bound,
     joint_box,
