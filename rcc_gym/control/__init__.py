@@ -6,9 +6,6 @@ configuration approach". Every function broadcasts over leading batch
 dimensions: joint vectors have shape (..., n).
 """
 
-from rcc_gym.control.displaced import displaced_velocity
-from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter
-from rcc_gym.control.ivk import normalised_weights, prioritized_ivk, weighted_pinv
 from rcc_gym.control.bounds import (
     acceleration_bounds,
     compatible_bound,
@@ -18,6 +15,9 @@ from rcc_gym.control.bounds import (
     position_bounds_intuitive,
     velocity_bounds,
 )
+from rcc_gym.control.displaced import displaced_velocity
+from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter
+from rcc_gym.control.ivk import normalised_weights, prioritized_ivk, weighted_pinv
 from rcc_gym.control.limits import JointLimits
 from rcc_gym.control.obstacles import (
     Obstacles,

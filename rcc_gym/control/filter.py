@@ -29,9 +29,9 @@ from typing import Literal
 
 import numpy as np
 
+from rcc_gym.control.bounds import PositionForm, UVariant, joint_box, max_deceleration_velocity
 from rcc_gym.control.displaced import DisplacedChoice, displaced_velocity
 from rcc_gym.control.ivk import Task, normalised_weights, prioritized_ivk
-from rcc_gym.control.bounds import PositionForm, UVariant, joint_box, max_deceleration_velocity
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.control.obstacles import (
     Obstacles,

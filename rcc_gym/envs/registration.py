@@ -113,6 +113,13 @@ MAX_EPISODE_STEPS = 300
 def register_envs() -> None:
     """Register the env ids (idempotent)."""
     entry = "rcc_gym.envs.registration:make_env"
+    vector_entry = "rcc_gym.envs.vector:make_vector_env"  # the batched env (gym.make_vec's default mode)
     for env_id, robot in zip(ENV_IDS, ("3r", "7r", "7r_wall", None), strict=True):
         if env_id not in gym.registry:
-            gym.register(env_id, entry_point=entry, max_episode_steps=MAX_EPISODE_STEPS, kwargs={"robot": robot})
+            gym.register(
+                env_id,
+                entry_point=entry,
+                vector_entry_point=vector_entry,
+                max_episode_steps=MAX_EPISODE_STEPS,
+                kwargs={"robot": robot},
+            )
