@@ -245,13 +245,13 @@ class RccFilter:
             tasks.append((j2, x2 - (j2 @ v_b0[..., None])[..., 0]))
         weights = normalised_weights(c.upper - c.lower)
         if self.law == "passive" and self.scheme == "displaced":
-            v_b, passive_j, passive_o, iterations = self._passive_avoidance(tasks, weights, v_b0, c)
+            v_b, passive_j, passive_o, iterations, ex = self._passive_avoidance(tasks, weights, v_b0, c)
         else:
             v_b = prioritized_ivk(tasks, weights, self.damping)
             passive_j = np.zeros(v_b.shape, dtype=bool)
             passive_o = np.zeros(c.row_limits.shape, dtype=bool)
-            iterations = 1
-        return self._finish(c, v_b0, v_b, passive_j, passive_o, iterations)
+            iterations, ex = 1, None
+        return self._finish(c, v_b0, v_b, passive_j, passive_o, iterations, ex)
 
     def joint_velocity(
         self, q: FloatArray, v_prev: FloatArray, v_des: FloatArray, obstacles: Obstacles | None = None
@@ -298,19 +298,20 @@ class RccFilter:
 
     def _passive_avoidance(
         self, tasks: list[Task], weights: FloatArray, v_b0: FloatArray, c: Constraints
-    ) -> tuple[FloatArray, np.ndarray, np.ndarray, int]:
+    ) -> tuple[FloatArray, np.ndarray, np.ndarray, int, tuple[FloatArray, FloatArray]]:
         r"""Passive avoidance ([9] of the paper): freeze the rows that exceed ``ex_max``.
 
         A passive box row freezes its joint at ``q_b`` (weight 0, so exactly no
         share); passive obstacle rows form a top-priority level ``J_p·v_b = 0``.
         Each iteration adds the row of largest exceedance, until none exceeds
-        ``ex_max`` or every row is passive.
+        ``ex_max`` or every row is passive. Returns the solution, the passive
+        sets, the iteration count and the exceedances of the solution's rows.
         """
         batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
         passive_j = np.zeros(batch + (n,), dtype=bool)
         passive_o = np.zeros(batch + (m,), dtype=bool)
         done = np.zeros(batch, dtype=bool)
-        v_b = np.zeros(batch + (n,))
+        v_b = ex_box = ex_obs = np.zeros(batch + (n,))
         iterations = 0
         for _ in range(n + m + 1):
             iterations += 1
@@ -318,8 +319,14 @@ class RccFilter:
             if passive_o.any():
                 level.append((c.rows * passive_o[..., None], np.zeros(batch + (m,))))
             w = np.where(passive_j, 0.0, weights)
-            v_b = np.where(done[..., None], v_b, prioritized_ivk(level + tasks, w, self.damping))
-            ex_box, ex_obs = self._row_exceedances(v_b, v_b0, c)
+            solved = prioritized_ivk(level + tasks, w, self.damping)
+            new_box, new_obs = self._row_exceedances(solved, v_b0, c)
+            if iterations == 1:
+                v_b, ex_box, ex_obs = solved, new_box, new_obs
+            else:  # converged elements keep their solution
+                keep = done[..., None]
+                v_b = np.where(keep, v_b, solved)
+                ex_box, ex_obs = np.where(keep, ex_box, new_box), np.where(keep, ex_obs, new_obs)
             ex = np.concatenate([np.where(passive_j, 0.0, ex_box), np.where(passive_o, 0.0, ex_obs)], axis=-1)
             worst = np.argmax(ex, axis=-1)
             grow = ~done & (np.take_along_axis(ex, worst[..., None], axis=-1)[..., 0] > self.ex_max)
@@ -329,7 +336,7 @@ class RccFilter:
             passive_j |= chosen[..., :n]
             passive_o |= chosen[..., n:]
             done |= ~grow
-        return v_b, passive_j, passive_o, iterations
+        return v_b, passive_j, passive_o, iterations, (ex_box, ex_obs)
 
     def _finish(
         self,
@@ -339,8 +346,9 @@ class RccFilter:
         passive_j: np.ndarray,
         passive_o: np.ndarray,
         iterations: int,
+        exceedances: tuple[FloatArray, FloatArray] | None = None,
     ) -> FilterResult:
-        ex_box, ex_obs = self._row_exceedances(v_b, v_b0, c)
+        ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, v_b0, c)
         p = scale_factor(ex_box, ex_obs)  # (26)
         command = displaced_command(v_b0, p, v_b)  # (19)
         tol = BOX_TOLERANCE

@@ -37,11 +37,22 @@ def normalised_weights(width: FloatArray) -> FloatArray:
 def weighted_pinv(jacobian: FloatArray, weights: FloatArray, damping: float) -> FloatArray:
     r"""``W Jᵀ (J W Jᵀ + λ² I)⁻¹``. Shapes: J (..., m, n), w (..., n) -> (..., n, m)."""
     jw = jacobian * weights[..., None, :]
+    # (J W Jᵀ + λ²I) is symmetric, so solving for (J W) gives the transpose of the pseudo-inverse.
+    return np.swapaxes(np.linalg.solve(_damped_gram(jw, jacobian, damping), jw), -1, -2)
+
+
+def weighted_solve(jacobian: FloatArray, weights: FloatArray, damping: float, xdot: FloatArray) -> FloatArray:
+    r"""``W Jᵀ (J W Jᵀ + λ² I)⁻¹ ẋ`` without forming the pseudo-inverse. Returns (..., n)."""
+    jw = jacobian * weights[..., None, :]
+    y = np.linalg.solve(_damped_gram(jw, jacobian, damping), xdot[..., None])
+    return (np.swapaxes(jw, -1, -2) @ y)[..., 0]
+
+
+def _damped_gram(jw: FloatArray, jacobian: FloatArray, damping: float) -> FloatArray:
     gram = jw @ np.swapaxes(jacobian, -1, -2)
-    m = gram.shape[-1]
-    gram = gram + (damping * damping) * np.eye(m)
-    # (J W Jᵀ + λ²I) is symmetric, so solving for (J W)ᵀ gives the transpose we need.
-    return np.swapaxes(np.linalg.solve(gram, jw), -1, -2)
+    diagonal = np.einsum("...ii->...i", gram)  # a writable view of the diagonal
+    diagonal += damping * damping
+    return gram
 
 
 def prioritized_ivk(tasks: Sequence[Task], weights: FloatArray, damping: float) -> FloatArray:
@@ -52,14 +63,17 @@ def prioritized_ivk(tasks: Sequence[Task], weights: FloatArray, damping: float) 
     (23) **[corrected]**: ``v = J₁^#ẋ₁ + (J₂P₁)^#(ẋ₂ - J₂J₁^#ẋ₁)``, ``P₁ = I - J₁^#J₁``
     (the paper prints ``ẋ₂ - J₁^#ẋ₁``, which has the wrong size).
     """
-    n = weights.shape[-1]
-    v = np.zeros(weights.shape)
-    projector = np.broadcast_to(np.eye(n), weights.shape[:-1] + (n, n))
+    v: FloatArray | None = None
+    projector: FloatArray | None = None
     for k, (jac, xdot) in enumerate(tasks):
-        jp = jac @ projector if k else jac
-        pinv = weighted_pinv(jp, weights, damping)
-        residual = xdot - (jac @ v[..., None])[..., 0] if k else xdot
-        v = v + (pinv @ residual[..., None])[..., 0]
-        if k + 1 < len(tasks):
-            projector = projector - pinv @ jp
-    return v
+        jp = jac if projector is None else jac @ projector
+        residual = xdot if v is None else xdot - (jac @ v[..., None])[..., 0]
+        if k + 1 == len(tasks):  # the last level needs no projector: solve, don't invert
+            step = weighted_solve(jp, weights, damping, residual)
+        else:
+            pinv = weighted_pinv(jp, weights, damping)
+            step = (pinv @ residual[..., None])[..., 0]
+            update = pinv @ jp
+            projector = np.eye(weights.shape[-1]) - update if projector is None else projector - update
+        v = step if v is None else v + step
+    return np.zeros(weights.shape) if v is None else v

@@ -19,15 +19,22 @@ def exceedance(row_velocity: FloatArray, row_room: FloatArray) -> FloatArray:
     Rows that do not move toward their bound (``(J_C v_b)_i <= 0``) get 0; a
     row with no room (``L_b,i <= 0``) that is moved toward gets ``+inf``.
     """
-    moving = row_velocity > 0.0
-    with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = np.where(row_room > 0.0, row_velocity / row_room, np.inf)
-    return np.where(moving, ratio, 0.0)
+    ratio = np.divide(row_velocity, row_room, out=np.full(row_velocity.shape, np.inf), where=row_room > 0.0)
+    ratio[row_velocity <= 0.0] = 0.0
+    return ratio
 
 
 def box_exceedance(v_b: FloatArray, v_b0: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
-    """Per-joint exceedance of the box rows (the larger of its upper and lower row). Shape (..., n)."""
-    return np.maximum(exceedance(v_b, upper - v_b0), exceedance(-v_b, v_b0 - lower))
+    """Per-joint exceedance of the box rows ``±v <= ±bound`` (only the row moved toward counts). Shape (..., n).
+
+    Moving up the room is ``upper - v_b0``, moving down ``lower - v_b0``; the
+    ratio with ``v_b`` is positive when there is room and ``+inf`` when there
+    is none (zero, or ``v_b0`` rounded past the bound).
+    """
+    room = np.where(v_b > 0.0, upper - v_b0, lower - v_b0)
+    ratio = np.divide(v_b, room, out=np.full(v_b.shape, np.inf), where=room * v_b > 0.0)
+    ratio[v_b == 0.0] = 0.0
+    return ratio
 
 
 def scale_factor(*row_exceedances: FloatArray) -> FloatArray:

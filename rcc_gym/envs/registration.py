@@ -101,7 +101,7 @@ def make_env(
     if safety_filter not in filters:
         raise InvalidConfigError(f"safety_filter must be one of {FILTER_NAMES} or None, got {safety_filter!r}")
     options = filter_kwargs or {}
-    if safety_filter in ("rcc", "intuitive"):
+    if safety_filter in ("rcc", "intuitive", "qp"):  # the QP gets the same compatible constraints
         options = defaults | options
     return filters[safety_filter](env, **options)
 

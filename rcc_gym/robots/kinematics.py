@@ -57,10 +57,9 @@ class ArmKinematics:
         )
         self.links = self._collision_links()
         self.pairs = np.array([(g, o) for o in self.obstacles for g in self.links], dtype=int).reshape(-1, 2)
+        self._pair_bodies = model.geom_bodyid[self.pairs[:, 0]].astype(int)
         self._scratch = mujoco.MjData(model)
-        self._fromto = np.zeros(6)
         self._jacp = np.zeros((3, model.nv))
-        self._local = np.zeros((len(self.pairs), 3))  # closest points A in their body frames
         self.reach = self._reach()
 
     # -- limits --------------------------------------------------------------------
@@ -107,32 +106,30 @@ class ArmKinematics:
 
     def obstacle_pairs(self, data: mujoco.MjData) -> Obstacles:
         """Distances, normals, closest points and point Jacobians of every pair, for (5), (15)-(17)."""
-        m = len(self.pairs)
-        dist, normal = np.empty(m), np.empty((m, 3))
-        point, jac = np.empty((m, 3)), np.empty((m, 3, self.n))
-        for i, (g, o) in enumerate(self.pairs):
-            d = mujoco.mj_geomDistance(self.model, data, g, o, DISTANCE_HORIZON, self._fromto)
-            a, b = self._fromto[:3], self._fromto[3:]
-            gap = b - a
-            norm = np.linalg.norm(gap)
-            if norm > 1e-12:
-                # fromto runs from the link to the obstacle when apart, and the other way when
-                # they overlap; n must point toward the obstacle in both cases.
-                normal[i] = np.sign(d) * gap / norm if d != 0.0 else gap / norm
-            else:
-                centre = data.geom_xpos[o] - a
-                normal[i] = centre / max(np.linalg.norm(centre), 1e-12)
-            body = self.model.geom_bodyid[g]
-            mujoco.mj_jac(self.model, data, self._jacp, None, a, body)
-            dist[i], point[i], jac[i] = d, a, self._jacp[:, : self.n]
-            self._local[i] = data.xmat[body].reshape(3, 3).T @ (a - data.xpos[body])
-        local = self._local.copy()
-        bodies = self.model.geom_bodyid[self.pairs[:, 0]] if m else np.zeros(0, dtype=int)
+        m, model = len(self.pairs), self.model
+        dist, fromto = np.empty(m), np.empty((m, 6))
+        jac = np.empty((m, 3, self.n))
+        for i, (g, o) in enumerate(self.pairs):  # one MuJoCo call each: distance, then the Jacobian at A
+            dist[i] = mujoco.mj_geomDistance(model, data, g, o, DISTANCE_HORIZON, fromto[i])
+            mujoco.mj_jac(model, data, jac[i], None, fromto[i, :3], self._pair_bodies[i])
+        point, gap = fromto[:, :3], fromto[:, 3:] - fromto[:, :3]
+        norm = np.sqrt(np.einsum("mk,mk->m", gap, gap))
+        # fromto runs from the link to the obstacle when apart and the other way when they
+        # overlap: n must point toward the obstacle in both cases. Touching geoms (no gap)
+        # take the direction to the obstacle's centre.
+        centre = data.geom_xpos[self.pairs[:, 1]] - point
+        touching = norm <= 1e-12
+        direction = np.where(touching[:, None], centre, np.where(dist[:, None] < 0.0, -gap, gap))
+        length = np.where(touching, np.sqrt(np.einsum("mk,mk->m", centre, centre)), norm)
+        normal = direction / np.maximum(length, 1e-12)[:, None]
+        bodies = self._pair_bodies
+        rot = data.xmat[bodies].reshape(-1, 3, 3)
+        local = np.einsum("mji,mj->mi", rot, point - data.xpos[bodies])  # A in its body's frame
 
         def positions_at(q: FloatArray) -> FloatArray:
             self.update(self._scratch, q)
-            rot = self._scratch.xmat[bodies].reshape(-1, 3, 3)
-            return self._scratch.xpos[bodies] + np.einsum("mij,mj->mi", rot, local)
+            rot_q = self._scratch.xmat[bodies].reshape(-1, 3, 3)
+            return self._scratch.xpos[bodies] + np.einsum("mij,mj->mi", rot_q, local)
 
         return Obstacles(dist, normal, jac, point, positions_at, self.reach)
 
