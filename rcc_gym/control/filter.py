@@ -289,12 +289,20 @@ class RccFilter:
         speed = np.minimum(self.h, norm / self.dt)
         return np.divide(error * speed, norm, out=np.zeros_like(error), where=norm > 0.0)
 
-    def _row_exceedances(self, v_b: FloatArray, v_b0: FloatArray, c: Constraints) -> tuple[FloatArray, FloatArray]:
-        ex_box = box_exceedance(v_b, v_b0, c.lower, c.upper)
+    @staticmethod
+    def _rooms(c: Constraints, v_b0: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """Every row's room from ``q_b`` (25): box up, box down, obstacle rows ``L_b``."""
+        row_room = c.row_limits - (c.rows @ v_b0[..., None])[..., 0] if c.row_limits.shape[-1] else c.row_limits
+        return c.upper - v_b0, c.lower - v_b0, row_room
+
+    @staticmethod
+    def _row_exceedances(
+        v_b: FloatArray, rooms: tuple[FloatArray, FloatArray, FloatArray], c: Constraints
+    ) -> tuple[FloatArray, FloatArray]:
+        ex_box = box_exceedance(v_b, rooms[0], rooms[1])
         if not c.row_limits.shape[-1]:
             return ex_box, c.row_limits
-        room = c.row_limits - (c.rows @ v_b0[..., None])[..., 0]  # L_b (25)
-        return ex_box, exceedance((c.rows @ v_b[..., None])[..., 0], room)
+        return ex_box, exceedance((c.rows @ v_b[..., None])[..., 0], rooms[2])
 
     def _passive_avoidance(
         self, tasks: list[Task], weights: FloatArray, v_b0: FloatArray, c: Constraints
@@ -312,6 +320,7 @@ class RccFilter:
         passive_o = np.zeros(batch + (m,), dtype=bool)
         done = np.zeros(batch, dtype=bool)
         v_b = ex_box = ex_obs = np.zeros(batch + (n,))
+        rooms = self._rooms(c, v_b0)
         iterations = 0
         for _ in range(n + m + 1):
             iterations += 1
@@ -320,7 +329,7 @@ class RccFilter:
                 level.append((c.rows * passive_o[..., None], np.zeros(batch + (m,))))
             w = np.where(passive_j, 0.0, weights)
             solved = prioritized_ivk(level + tasks, w, self.damping)
-            new_box, new_obs = self._row_exceedances(solved, v_b0, c)
+            new_box, new_obs = self._row_exceedances(solved, rooms, c)
             if iterations == 1:
                 v_b, ex_box, ex_obs = solved, new_box, new_obs
             else:  # converged elements keep their solution
@@ -348,14 +357,14 @@ class RccFilter:
         iterations: int,
         exceedances: tuple[FloatArray, FloatArray] | None = None,
     ) -> FilterResult:
-        ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, v_b0, c)
+        rooms = self._rooms(c, v_b0)
+        ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, rooms, c)
         p = scale_factor(ex_box, ex_obs)  # (26)
         command = displaced_command(v_b0, p, v_b)  # (19)
         tol = BOX_TOLERANCE
         if self.scheme == "displaced":
             empty = np.any(c.lower > c.upper + tol, axis=-1)
-            room = c.row_limits - (c.rows @ v_b0[..., None])[..., 0]
-            fallback = empty | np.any(room < -tol, axis=-1)
+            fallback = empty | np.any(rooms[2] < -tol, axis=-1)
             if fallback.any():
                 command = np.where(fallback[..., None], c.v_dec, command)
         else:

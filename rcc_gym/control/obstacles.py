@@ -116,9 +116,9 @@ def stop_travel_bound(
 
     Shapes: ``reach (m, n)``, box ``(..., n)``, result ``(..., m)``.
     """
-    travel_up = np.abs(upper) * dt + np.abs(braking_displacement(upper, limits, dt))
-    travel_lo = np.abs(lower) * dt + np.abs(braking_displacement(lower, limits, dt))
-    theta = np.maximum(travel_up, travel_lo)
+    ends = np.stack([upper, lower])  # both ends of the box in one pass
+    travel = np.abs(ends) * dt + np.abs(braking_displacement(ends, limits, dt))
+    theta = np.maximum(travel[0], travel[1])
     return np.einsum("mn,...n->...m", reach, theta)
 
 

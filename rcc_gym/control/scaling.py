@@ -24,14 +24,15 @@ def exceedance(row_velocity: FloatArray, row_room: FloatArray) -> FloatArray:
     return ratio
 
 
-def box_exceedance(v_b: FloatArray, v_b0: FloatArray, lower: FloatArray, upper: FloatArray) -> FloatArray:
+def box_exceedance(v_b: FloatArray, room_up: FloatArray, room_down: FloatArray) -> FloatArray:
     """Per-joint exceedance of the box rows ``±v <= ±bound`` (only the row moved toward counts). Shape (..., n).
 
-    Moving up the room is ``upper - v_b0``, moving down ``lower - v_b0``; the
-    ratio with ``v_b`` is positive when there is room and ``+inf`` when there
-    is none (zero, or ``v_b0`` rounded past the bound).
+    From ``q_b`` the room is ``room_up = upper - v_b0 >= 0`` moving up and
+    ``room_down = lower - v_b0 <= 0`` moving down (25); the ratio with ``v_b``
+    is positive when there is room and ``+inf`` when there is none (zero, or
+    ``v_b0`` rounded past the bound).
     """
-    room = np.where(v_b > 0.0, upper - v_b0, lower - v_b0)
+    room = np.where(v_b > 0.0, room_up, room_down)
     ratio = np.divide(v_b, room, out=np.full(v_b.shape, np.inf), where=room * v_b > 0.0)
     ratio[v_b == 0.0] = 0.0
     return ratio

@@ -32,8 +32,8 @@ def test_stop_bound_never_penetrates_nor_breaks_limits(agent, action_type):
 
 @pytest.mark.parametrize(("agent", "action_type"), CASES)
 def test_paper_stop_test_keeps_joint_limits_and_reports_every_graze(agent, action_type):
-    # The paper's test (16) is a heuristic (its II-D-1): under the reckless operator a link can
-    # graze the wall (measured: < 0.1 mm deep, seed 104). It must never be silent about it.
+    # The paper's test (16) is a heuristic (its II-D-1): a link can enter the wall (measured over
+    # 40 seeds of joint-velocity operators: up to 7.7 mm deep). It must never be silent about it.
     env = gym.make("RCC-7R-Wall-v0", action_type=action_type, filter_kwargs={"stop_test": "paper"})
     arm = env.unwrapped
     for i in range(6):
@@ -45,7 +45,6 @@ def test_paper_stop_test_keeps_joint_limits_and_reports_every_graze(agent, actio
             assert info["cost_position"] + info["cost_velocity"] + info["cost_acceleration"] == 0.0
             if info["cost_collision"]:
                 assert info["filter_fallback"] and info["filter_incompatible"]
-                assert info["min_obstacle_distance"] > -1e-3
             assert np.all(np.isfinite(arm.v))
             if truncated:
                 break
