@@ -68,6 +68,7 @@ class Constraints:
     row_limits: FloatArray  # d/dt, (..., m)
     triggered: np.ndarray  # stop test (16) fired, (..., m)
     braking: np.ndarray  # joints braking (17), (..., n)
+    inside: np.ndarray  # pairs already inside their obstacle (d < 0), (..., m)
 
 
 @dataclass(frozen=True, eq=False)
@@ -89,8 +90,9 @@ class FilterResult:
             because no scaling could satisfy every row (empty box, or an
             obstacle row already violated at ``q_b``), (...,).
         incompatible: the returned command still violates a row by more than
-            :data:`BOX_TOLERANCE` (only possible from a state set from outside,
-            or with ``scheme="algorithm1"``), (...,).
+            :data:`BOX_TOLERANCE`, or a link is already inside an obstacle (only
+            possible from a state set from outside, past the paper's heuristic
+            stop test, or with ``scheme="algorithm1"``), (...,).
         iterations: passive-avoidance iterations used (1 for the hierarchy).
     """
 
@@ -188,13 +190,27 @@ class RccFilter:
             empty_rows = np.zeros(batch + (0, self.n))
             none = np.zeros(batch + (0,), dtype=bool)
             return Constraints(
-                lower, upper, v_dec, empty_rows, np.zeros(batch + (0,)), none, np.zeros(batch + (self.n,), dtype=bool)
+                lower,
+                upper,
+                v_dec,
+                empty_rows,
+                np.zeros(batch + (0,)),
+                none,
+                np.zeros(batch + (self.n,), dtype=bool),
+                none,
             )
         rows, row_limits = obstacle_rows(obstacles, dt)
         if self.scheme == "algorithm1":
             triggered = np.zeros(obstacles.distance.shape, dtype=bool)
             return Constraints(
-                lower, upper, v_dec, rows, row_limits, triggered, np.zeros(batch + (self.n,), dtype=bool)
+                lower,
+                upper,
+                v_dec,
+                rows,
+                row_limits,
+                triggered,
+                np.zeros(batch + (self.n,), dtype=bool),
+                obstacles.distance < 0.0,
             )
         if self.stop_test == "paper":
             d_stop = paper_stop_distance(obstacles, q, v_prev, lim, dt)
@@ -204,10 +220,12 @@ class RccFilter:
                 raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
             d_stop = stop_travel_bound(obstacles.reach, lower, upper, lim, dt)
             moves_pair = np.broadcast_to(obstacles.reach > 0.0, rows.shape)
-        triggered = obstacles.distance - d_stop < self.envelope
+        # (16); a pair already inside its obstacle does not brake: its row (5) keeps it from going
+        # deeper, and braking would hold the arm in the obstacle (joints at rest stay at rest).
+        triggered = (obstacles.distance - d_stop < self.envelope) & (obstacles.distance > 0.0)
         braking = braking_joints(triggered, moves_pair)
         lower, upper = brake_bounds(lower, upper, braking, v_prev, v_dec, pin=self.stop_test == "bound")
-        return Constraints(lower, upper, v_dec, rows, row_limits, triggered, braking)
+        return Constraints(lower, upper, v_dec, rows, row_limits, triggered, braking, obstacles.distance < 0.0)
 
     # -- the two kinds of request ----------------------------------------------------
 
@@ -372,7 +390,8 @@ class RccFilter:
         row_velocity = (c.rows @ command[..., None])[..., 0]
         over_box = (command > c.upper + tol) | (command < c.lower - tol)
         over_rows = row_velocity > c.row_limits + tol
-        incompatible = np.any(over_box, axis=-1) | np.any(over_rows, axis=-1)
+        # a link already inside its obstacle breaks (5) whatever the command: reported as well
+        incompatible = np.any(over_box, axis=-1) | np.any(over_rows, axis=-1) | np.any(c.inside, axis=-1)
         active_j = (command >= c.upper - tol) | (command <= c.lower + tol)
         active_o = row_velocity >= c.row_limits - tol
         return FilterResult(

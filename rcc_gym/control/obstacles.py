@@ -66,11 +66,14 @@ class Obstacles:
 def obstacle_rows(obstacles: Obstacles, dt: float) -> tuple[FloatArray, FloatArray]:
     r"""Rows of the obstacle constraint (5): ``J_A·v <= d/dt``.
 
-    ``J_A = nᵀ·J_p(A)`` [m/rad], shape (..., m, n); the limit ``d/dt`` [m/s],
-    shape (..., m).
+    ``J_A = nᵀ·J_p(A)`` [m/rad], shape (..., m, n); the limit ``max(d, 0)/dt``
+    [m/s], shape (..., m). A link already inside an obstacle (``d < 0``: only
+    from a state set from outside, or past the paper's heuristic stop test) gets
+    ``J_A·v <= 0``: it may not go deeper but may back out, where ``d/dt`` would
+    ask it to leave within one period, which no admissible command can do.
     """
     rows = np.einsum("...mk,...mkn->...mn", obstacles.normal, obstacles.jacobian)
-    return rows, obstacles.distance / dt
+    return rows, np.maximum(obstacles.distance, 0.0) / dt
 
 
 def braking_displacement(v: FloatArray, limits: JointLimits, dt: float) -> FloatArray:

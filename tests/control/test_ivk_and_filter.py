@@ -380,7 +380,7 @@ def test_batch_equals_elementwise(displaced: str, law: str) -> None:
         np.testing.assert_array_equal(whole_joint.command[b], one_joint.command)
     # The batch mixes the cases the loops of the filter branch on.
     assert whole.triggered.any() and not whole.triggered.all()
-    assert whole.fallback[0] and not whole.fallback.all()
+    assert not whole.fallback.all()  # robot 0 starts inside a wall: it may back out, no fallback needed
     if law == "passive":
         assert whole.passive_joints.any() or whole.passive_obstacles.any()
 
@@ -436,7 +436,8 @@ def test_obstacle_rows_are_satisfied_or_reported(seed: int, n: int, displaced: s
         assert np.all(np.isfinite(v)) and np.all(np.isfinite(res.p))
         rows = np.einsum("bmk,bmkn->bmn", obs.normal, obs.jacobian)
         row_velocity = np.einsum("bmn,bn->bm", rows, v)
-        violated = np.any(row_velocity > obs.distance / dt + TOL, axis=-1)
+        # rows (5): J_A v <= max(d, 0)/dt (a link inside its wall may back out, not go deeper)
+        violated = np.any(row_velocity > np.maximum(obs.distance, 0.0) / dt + TOL, axis=-1)
         assert np.all(res.incompatible[violated])  # never silent
         assert np.all(res.fallback[violated])  # only the fallback may violate a row
         if stop_test == "bound":
@@ -565,7 +566,7 @@ def test_joint_at_rest_stays_at_rest_when_braking() -> None:
 
 
 @pytest.mark.parametrize("displaced", DISPLACED)
-@pytest.mark.parametrize(("v0", "distance"), [(1.5, 0.005), (0.0, -0.01)], ids=["too-fast", "penetrating"])
+@pytest.mark.parametrize(("v0", "distance"), [(1.5, 0.005)], ids=["too-fast"])
 def test_fallback_when_a_row_is_negative_at_q_b(displaced: str, v0: float, distance: float) -> None:
     """``L_b < 0`` at ``q_b``: the command is ``v_dec``, finite, and the violation is reported."""
     dt = 0.01
@@ -582,6 +583,24 @@ def test_fallback_when_a_row_is_negative_at_q_b(displaced: str, v0: float, dista
     joint = filt.joint_velocity(q, v_prev, np.array([1.0, 1.0]), obstacles=obs)
     assert joint.fallback
     np.testing.assert_array_equal(joint.command, v_dec)
+
+
+@pytest.mark.parametrize("displaced", DISPLACED)
+def test_penetrating_link_may_back_out_but_not_go_deeper(displaced: str) -> None:
+    """A link inside its wall (a state set from outside): ``J_A v <= 0``, no braking, no fallback."""
+    dt = 0.01
+    v_prev = np.zeros(2)
+    lim, q, obs = _one_wall(v_prev, -0.01, (1.0, 0.0))
+    jac = np.eye(2)
+    filt = RccFilter(lim, dt, displaced=displaced)  # type: ignore[arg-type]
+    forward = linear_forward(np.zeros(2), jac)
+    deeper = filt.operational(q, v_prev, jac, np.array([5.0, 0.0]), forward, obstacles=obs)
+    rows = np.einsum("...mk,...mkn->...mn", obs.normal, obs.jacobian)
+    assert not deeper.fallback and not deeper.triggered.any()
+    assert deeper.incompatible  # being inside the wall is reported
+    assert np.all(rows @ deeper.command <= TOL)
+    out = filt.operational(q, v_prev, jac, np.array([-5.0, 0.0]), forward, obstacles=obs)
+    assert np.all(rows @ out.command < 0.0)  # backs out of the wall
 
 
 # -- configuration errors ----------------------------------------------------------------------

@@ -120,12 +120,6 @@ def test_set_state_validates_its_input() -> None:
         np.testing.assert_array_equal(arm.q, q)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="known: once a link is inside the wall (a state set from outside), the obstacle row d/dt < 0 "
-    "has no solution in the box, the filter falls back to v_dec = 0 every step and the arm can never "
-    "be driven out (RccFilter._finish fallback); a fix belongs in rcc_gym.control",
-)
 def test_link_in_the_wall_can_be_driven_out() -> None:
     env = make(WALL_ID, action_type="joint_velocity")
     env.reset(seed=0)
