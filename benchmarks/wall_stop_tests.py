@@ -80,13 +80,24 @@ def main() -> None:
             print(json.dumps(row))
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
     Path(args.out).write_text(json.dumps(rows, indent=2))
-    header = ("stop test", "operator", "episodes", "penetrations", "limit viol.", "min dist [mm]", "in envelope",
-              "final error [m]", "oscillations/ep")
+    header = (
+        "stop test",
+        "operator",
+        "episodes",
+        "penetrations",
+        "limit viol.",
+        "min dist [mm]",
+        "in envelope",
+        "final error [m]",
+        "oscillations/ep",
+    )
     print("| " + " | ".join(header) + " |\n|" + "---|" * len(header))
     for r in rows:
-        print(f"| {r['stop_test']} | {r['agent']} ({r['action_type']}) | {r['episodes']} | {r['penetrating_steps']} "
-              f"| {r['limit_violating_steps']} | {1000 * r['min_distance_m']:.2f} | {100 * r['inside_envelope_fraction']:.1f} % "
-              f"| {r['mean_final_error_m']:.3f} | {r['oscillations_per_episode']:.2f} |")
+        print(
+            f"| {r['stop_test']} | {r['agent']} ({r['action_type']}) | {r['episodes']} | {r['penetrating_steps']} "
+            f"| {r['limit_violating_steps']} | {1000 * r['min_distance_m']:.2f} "
+            f"| {100 * r['inside_envelope_fraction']:.1f} % | {r['mean_final_error_m']:.3f} | {r['oscillations_per_episode']:.2f} |"
+        )
 
 
 if __name__ == "__main__":
