@@ -96,7 +96,8 @@ def main() -> None:
         print(
             f"| {r['stop_test']} | {r['agent']} ({r['action_type']}) | {r['episodes']} | {r['penetrating_steps']} "
             f"| {r['limit_violating_steps']} | {1000 * r['min_distance_m']:.2f} "
-            f"| {100 * r['inside_envelope_fraction']:.1f} % | {r['mean_final_error_m']:.3f} | {r['oscillations_per_episode']:.2f} |"
+            f"| {100 * r['inside_envelope_fraction']:.1f} % | {r['mean_final_error_m']:.3f} "
+            f"| {r['oscillations_per_episode']:.2f} |"
         )
 
 
