@@ -50,8 +50,17 @@ Starting state
     "target": ...})`` sets either explicitly.
 
 Episode end
-    Truncation at ``max_episode_steps`` (set at registration);
+    Truncation at ``max_episode_steps`` (300 at registration, 3 s);
     termination only on a collision when ``terminate_on_collision``.
+
+Arguments
+    Those of :class:`ArmReachEnv`, passed through ``gym.make(id, ...)``, plus
+    ``safety_filter`` and ``filter_kwargs`` (:func:`rcc_gym.envs.make_env`).
+    For vectorised training with SB3's ``SubprocVecEnv``, name the env as
+    ``"rcc_gym:RCC-7R-Wall-v0"`` so that the worker processes import the package.
+
+Version history
+    v0: first release (kinematic arms, Safety-Gymnasium cost keys, the paper's filter).
 """
 
 from __future__ import annotations

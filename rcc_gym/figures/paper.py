@@ -106,7 +106,7 @@ def make_fig8(out: str | Path) -> dict[str, Any]:
     """Run IV-A at the level of the law (with its second task); save ``fig8_3r.png``."""
     rec = _record_from_log(run_paper_3r())
     path = plot_episode(
-        {"IV-A through the filter (centre q_b, hierarchy, second task 0.6-1 s)": rec},
+        {"centre q_b (20), hierarchy (23), task 2 at 0.6-1 s": rec},
         Path(out) / "fig8_3r.png",
         (0, 1, 2),
         title="IV-A: 3R planar arm",
