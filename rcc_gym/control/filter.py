@@ -219,7 +219,7 @@ class RccFilter:
             if obstacles.reach is None:
                 raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
             d_stop = stop_travel_bound(obstacles.reach, lower, upper, lim, dt)
-            moves_pair = np.broadcast_to(obstacles.reach > 0.0, rows.shape)
+            moves_pair = obstacles.reach > 0.0  # (m, n): braking_joints broadcasts it
         # (16); a pair already inside its obstacle does not brake: its row (5) keeps it from going
         # deeper, and braking would hold the arm in the obstacle (joints at rest stay at rest).
         triggered = (obstacles.distance - d_stop < self.envelope) & (obstacles.distance > 0.0)
@@ -315,12 +315,12 @@ class RccFilter:
 
     @staticmethod
     def _row_exceedances(
-        v_b: FloatArray, rooms: tuple[FloatArray, FloatArray, FloatArray], c: Constraints
+        v_b: FloatArray, rooms: tuple[FloatArray, FloatArray, FloatArray], rows: FloatArray
     ) -> tuple[FloatArray, FloatArray]:
         ex_box = box_exceedance(v_b, rooms[0], rooms[1])
-        if not c.row_limits.shape[-1]:
-            return ex_box, c.row_limits
-        return ex_box, exceedance((c.rows @ v_b[..., None])[..., 0], rooms[2])
+        if not rows.shape[-2]:
+            return ex_box, np.zeros(rooms[2].shape)
+        return ex_box, exceedance((rows @ v_b[..., None])[..., 0], rooms[2])
 
     def _passive_avoidance(
         self, tasks: list[Task], weights: FloatArray, v_b0: FloatArray, c: Constraints
@@ -331,39 +331,53 @@ class RccFilter:
         share); passive obstacle rows form a top-priority level ``J_p·v_b = 0``.
         Each iteration adds the row of largest exceedance, until none exceeds
         ``ex_max`` or every row is passive. Returns the solution, the passive
-        sets, the iteration count and the exceedances of the solution's rows.
+        sets, the iteration count (the most any batch element needed) and the
+        exceedances of the solution's rows. In a batch, each iteration solves
+        only the elements whose passive set grew.
         """
         batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
-        passive_j = np.zeros(batch + (n,), dtype=bool)
-        passive_o = np.zeros(batch + (m,), dtype=bool)
-        done = np.zeros(batch, dtype=bool)
-        v_b = ex_box = ex_obs = np.zeros(batch + (n,))
-        rooms = self._rooms(c, v_b0)
-        iterations = 0
-        for _ in range(n + m + 1):
-            iterations += 1
-            level: list[Task] = []
-            if passive_o.any():
-                level.append((c.rows * passive_o[..., None], np.zeros(batch + (m,))))
-            w = np.where(passive_j, 0.0, weights)
-            solved = prioritized_ivk(level + tasks, w, self.damping)
-            new_box, new_obs = self._row_exceedances(solved, rooms, c)
-            if iterations == 1:
-                v_b, ex_box, ex_obs = solved, new_box, new_obs
-            else:  # converged elements keep their solution
-                keep = done[..., None]
-                v_b = np.where(keep, v_b, solved)
-                ex_box, ex_obs = np.where(keep, ex_box, new_box), np.where(keep, ex_obs, new_obs)
-            ex = np.concatenate([np.where(passive_j, 0.0, ex_box), np.where(passive_o, 0.0, ex_obs)], axis=-1)
-            worst = np.argmax(ex, axis=-1)
-            grow = ~done & (np.take_along_axis(ex, worst[..., None], axis=-1)[..., 0] > self.ex_max)
+        size = int(np.prod(batch, dtype=int))
+
+        def flat(x: np.ndarray, tail: int) -> np.ndarray:
+            return np.broadcast_to(x, batch + x.shape[x.ndim - tail :]).reshape((size,) + x.shape[x.ndim - tail :])
+
+        rooms = tuple(flat(r, 1) for r in self._rooms(c, v_b0))
+        rows, w_all = flat(c.rows, 2), flat(weights, 1)
+        flat_tasks = [(flat(jac, 2), flat(xdot, 1)) for jac, xdot in tasks]
+        v_b = prioritized_ivk(flat_tasks, w_all, self.damping)
+        ex_box, ex_obs = self._row_exceedances(v_b, rooms, rows)
+        passive_j = np.zeros((size, n), dtype=bool)
+        passive_o = np.zeros((size, m), dtype=bool)
+        active = np.arange(size)
+        iterations = 1
+        while iterations <= n + m:
+            ex = np.concatenate(
+                [np.where(passive_j[active], 0.0, ex_box[active]), np.where(passive_o[active], 0.0, ex_obs[active])],
+                axis=-1,
+            )
+            grow = ex.max(axis=-1) > self.ex_max
             if not grow.any():
                 break
-            chosen = grow[..., None] & (np.arange(n + m) == worst[..., None])
-            passive_j |= chosen[..., :n]
-            passive_o |= chosen[..., n:]
-            done |= ~grow
-        return v_b, passive_j, passive_o, iterations, (ex_box, ex_obs)
+            active, worst = active[grow], ex[grow].argmax(axis=-1)
+            joint, obstacle = worst < n, worst >= n
+            passive_j[active[joint], worst[joint]] = True
+            passive_o[active[obstacle], worst[obstacle] - n] = True
+            iterations += 1
+            level: list[Task] = []
+            if passive_o[active].any():
+                level.append((rows[active] * passive_o[active][..., None], np.zeros((active.size, m))))
+            sub_tasks = [(jac[active], xdot[active]) for jac, xdot in flat_tasks]
+            w = np.where(passive_j[active], 0.0, w_all[active])
+            solved = prioritized_ivk(level + sub_tasks, w, self.damping)
+            v_b[active] = solved
+            ex_box[active], ex_obs[active] = self._row_exceedances(
+                solved, tuple(r[active] for r in rooms), rows[active]
+            )
+
+        def back(x: np.ndarray) -> np.ndarray:
+            return x.reshape(batch + x.shape[1:])
+
+        return back(v_b), back(passive_j), back(passive_o), iterations, (back(ex_box), back(ex_obs))
 
     def _finish(
         self,
@@ -376,13 +390,13 @@ class RccFilter:
         exceedances: tuple[FloatArray, FloatArray] | None = None,
     ) -> FilterResult:
         rooms = self._rooms(c, v_b0)
-        ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, rooms, c)
+        ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, rooms, c.rows)
         p = scale_factor(ex_box, ex_obs)  # (26)
         command = displaced_command(v_b0, p, v_b)  # (19)
         tol = BOX_TOLERANCE
         if self.scheme == "displaced":
-            empty = np.any(c.lower > c.upper + tol, axis=-1)
-            fallback = empty | np.any(rooms[2] < -tol, axis=-1)
+            empty = (c.lower > c.upper + tol).any(axis=-1)
+            fallback = empty | (rooms[2] < -tol).any(axis=-1)
             if fallback.any():
                 command = np.where(fallback[..., None], c.v_dec, command)
         else:
@@ -391,7 +405,7 @@ class RccFilter:
         over_box = (command > c.upper + tol) | (command < c.lower - tol)
         over_rows = row_velocity > c.row_limits + tol
         # a link already inside its obstacle breaks (5) whatever the command: reported as well
-        incompatible = np.any(over_box, axis=-1) | np.any(over_rows, axis=-1) | np.any(c.inside, axis=-1)
+        incompatible = over_box.any(axis=-1) | over_rows.any(axis=-1) | c.inside.any(axis=-1)
         active_j = (command >= c.upper - tol) | (command <= c.lower + tol)
         active_o = row_velocity >= c.row_limits - tol
         return FilterResult(

@@ -130,7 +130,7 @@ def braking_joints(triggered: np.ndarray, moves_pair: np.ndarray) -> np.ndarray:
 
     ``triggered`` (..., m) bool, ``moves_pair`` (..., m, n) bool. Returns (..., n).
     """
-    return np.any(triggered[..., :, None] & moves_pair, axis=-2)
+    return (triggered[..., :, None] & moves_pair).any(axis=-2)
 
 
 def brake_bounds(

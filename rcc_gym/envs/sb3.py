@@ -60,8 +60,8 @@ class SB3VecEnv(VecEnv):
     def reset(self) -> VecEnvObs:
         seeds = None if all(s is None for s in self._seeds) else list(self._seeds)
         options = [o for o in self._options if o]
-        if options and any(o != options[0] for o in options[1:]) or 0 < len(options) < self.num_envs:
-            raise InvalidConfigError("SB3VecEnv: reset options must be the same for every env")
+        if options and (len(options) < self.num_envs or any(o is not options[0] for o in options)):
+            raise InvalidConfigError("SB3VecEnv: reset options must be the same for every env (set_options(dict))")
         obs, info = self.venv.reset(seed=seeds, options=dict(options[0]) if options else None)
         self.reset_infos = unbatch_info(info, self.num_envs)
         self._reset_seeds()

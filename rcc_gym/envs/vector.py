@@ -85,6 +85,8 @@ class ArmReachVectorEnv(VectorEnv):
             ``"rgb_array"`` (one frame per env).
 
     Attributes:
+        q, v: joint positions [rad] and last commands [rad/s] of every env, (N, n).
+        target: every env's target [m], (N, m).
         timings: wall time [s] spent in the filter and in MuJoCo since
             construction, and the number of batched steps (for benchmarks; kept
             out of ``info``).
@@ -203,9 +205,8 @@ class ArmReachVectorEnv(VectorEnv):
         self._stop_xpos = np.zeros((big_n, model.nbody, 3))
         self._stop_xmat = np.zeros((big_n, model.nbody, 9))
         if p:
-            data = mujoco.MjData(model)
-            mujoco.mj_kinematics(model, data)
-            self._obstacle_xpos = data.geom_xpos[self.pairs[:, 1]].copy()  # static geoms
+            mujoco.mj_kinematics(model, self._data)
+            self._obstacle_xpos = self._data.geom_xpos[self.pairs[:, 1]].copy()  # static geoms
 
     # -- MuJoCo loops ------------------------------------------------------------------
 
@@ -257,22 +258,21 @@ class ArmReachVectorEnv(VectorEnv):
         """Normals and closest points in body frames, as :meth:`ArmKinematics.obstacle_pairs`."""
         sel = slice(None) if isinstance(envs, range) and len(envs) == self.num_envs else np.asarray(envs)
         d = self._dist[sel]
-        a, b = self._fromto[sel, :, :3], self._fromto[sel, :, 3:]
-        gap = b - a
-        norm = np.linalg.norm(gap, axis=-1)
-        far = norm > 1e-12
+        point = self._fromto[sel, :, :3]
+        gap = self._fromto[sel, :, 3:] - point
+        norm = np.sqrt(np.einsum("...k,...k->...", gap, gap))
         # fromto runs from the link to the obstacle when apart and the other way when they
-        # overlap: n points toward the obstacle in both cases.
-        sign = np.where(d != 0.0, np.sign(d), 1.0)
-        normal = sign[..., None] * gap / np.where(far, norm, 1.0)[..., None]
-        if not far.all():
-            centre = self._obstacle_xpos - a
-            near = centre / np.maximum(np.linalg.norm(centre, axis=-1), 1e-12)[..., None]
-            normal = np.where(far[..., None], normal, near)
+        # overlap: n points toward the obstacle in both cases; touching geoms (no gap) take
+        # the direction to the obstacle's centre.
+        centre = self._obstacle_xpos - point
+        touching = norm <= 1e-12
+        direction = np.where(touching[..., None], centre, np.where(d[..., None] < 0.0, -gap, gap))
+        length = np.where(touching, np.sqrt(np.einsum("...k,...k->...", centre, centre)), norm)
+        normal = direction / np.maximum(length, 1e-12)[..., None]
         self._normal[sel] = normal
         body_pos = self._xpos[sel][:, self._pair_bodies]
         body_rot = self._xmat[sel][:, self._pair_bodies].reshape(*d.shape, 3, 3)
-        self._local[sel] = np.einsum("...ji,...j->...i", body_rot, a - body_pos)
+        self._local[sel] = np.einsum("...ji,...j->...i", body_rot, point - body_pos)
 
     def _forward(self, q_b: FloatArray) -> FloatArray:
         """End-effector task coordinates at ``q_b`` (N, n) [m], shape (N, m) (scratch data)."""

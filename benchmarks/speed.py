@@ -1,0 +1,441 @@
+"""Speed of the filters, the envs and the batched env, measured side by side in one process.
+
+    python -m benchmarks.speed [--quick] --out runs/bench.json
+
+(a) filter time per step on the same recorded states of RCC-7R-Wall-v0 (a
+    random operator through the rcc filter) for the rcc, qp and mink filters:
+    each filter's ``command()`` after ``set_state(q, v)``;
+(b) env steps per second of one env, for each id, raw and filtered;
+(c) the batched env (``gym.make_vec(id, N)``) for N = 1 ... 4096 against a
+    Python loop of N single filtered envs (N <= 256) and against the floor: the
+    bare MuJoCo calls the step needs (``mj_kinematics`` + ``mj_comPos`` +
+    ``mj_jacSite`` at ``q``, ``mj_kinematics`` at ``q_b``, and for the wall
+    ``mj_geomDistance`` + ``mj_jac`` per pair), looped over N ``MjData`` (N <=
+    1024: one ``MjData`` holds ~0.5 MB) and over the one ``MjData`` that the
+    batched env uses;
+(d) memory of the batched env (N = 1024): RSS and traced allocations after 1e4
+    env steps and after 1e6 (1e5 with ``--quick``).
+
+Every rate is the median of interleaved repeats (A B C A B C ...), so that the
+load of a shared machine hits all variants alike; compare ratios, not absolute
+numbers, across machines. Writes the JSON, a PNG of env-steps/s against N
+(``--figure``) and prints markdown tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import resource
+import statistics
+import time
+import tracemalloc
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import gymnasium as gym
+import mujoco
+import numpy as np
+
+import rcc_gym
+from rcc_gym.envs.registration import make_env
+from rcc_gym.envs.vector import ArmReachVectorEnv
+from rcc_gym.robots.kinematics import DISTANCE_HORIZON
+
+IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
+WALL = "RCC-7R-Wall-v0"
+NS = (1, 16, 256, 1024, 4096)
+LOOP_MAX_N = 256
+FLOOR_MAX_DATA = 1024
+
+
+def _rate(fn: Callable[[], int], seconds: float, min_calls: int = 3) -> float:
+    """Items per second of ``fn`` (which returns how many items it did), run for ``seconds`` at least."""
+    done, calls, start = 0, 0, time.perf_counter()
+    while calls < min_calls or time.perf_counter() - start < seconds:
+        done += fn()
+        calls += 1
+    return done / (time.perf_counter() - start)
+
+
+def _interleaved(variants: dict[str, Callable[[], int]], seconds: float, repeats: int) -> dict[str, dict[str, float]]:
+    rates: dict[str, list[float]] = {k: [] for k in variants}
+    for _ in range(repeats):
+        for key, fn in variants.items():
+            rates[key].append(_rate(fn, seconds))
+    return {
+        k: {"median": statistics.median(v), "min": min(v), "max": max(v), "repeats": len(v)} for k, v in rates.items()
+    }
+
+
+# -- (a) filters on recorded states ---------------------------------------------------------
+
+
+def record_states(steps: int, seed: int = 0) -> list[tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``(q, v, action)`` before each step of a random operator through the rcc filter."""
+    env = gym.make(WALL, safety_filter="rcc")
+    arm = env.unwrapped
+    rng = np.random.default_rng(seed)
+    env.reset(seed=seed)
+    states = []
+    for _ in range(steps):
+        action = rng.uniform(-1.0, 1.0, arm.action_space.shape).astype(np.float32)
+        states.append((arm.q.copy(), arm.v.copy(), arm.check_action(action)))
+        *_, terminated, truncated, _ = env.step(action)
+        if terminated or truncated:
+            env.reset()
+    return states
+
+
+def filter_times(states: list, repeats: int) -> dict[str, Any]:
+    """Per-call time of each filter's ``command()`` on the same states."""
+    wrappers: dict[str, Any] = {}
+    out: dict[str, Any] = {}
+    for name in ("rcc", "qp", "mink"):
+        try:
+            wrapper = make_env("7r_wall", name)
+            wrapper.reset(seed=0)
+            arm = wrapper.unwrapped
+            arm.set_state(states[0][0], states[0][1])
+            wrapper.command(states[0][2])
+            wrappers[name] = wrapper
+        except Exception as exc:  # a baseline not written yet, or its solver missing
+            out[name] = {"skipped": f"{type(exc).__name__}: {exc}"}
+    times: dict[str, list[float]] = {k: [] for k in wrappers}
+    commands: dict[str, list[np.ndarray]] = {k: [] for k in wrappers}
+    for rep in range(repeats):
+        for name, wrapper in wrappers.items():
+            arm = wrapper.unwrapped
+            total = 0.0
+            for q, v, action in states:
+                arm.set_state(q, v)
+                start = time.perf_counter()
+                command, _ = wrapper.command(action)
+                total += time.perf_counter() - start
+                if rep == 0:
+                    commands[name].append(np.asarray(command))
+            times[name].append(total / len(states))
+    for name in wrappers:
+        us = [1e6 * t for t in times[name]]
+        out[name] = {"us_per_step": statistics.median(us), "min_us": min(us), "max_us": max(us), "states": len(states)}
+        if name != "rcc" and "rcc" in commands:
+            diff = np.abs(np.stack(commands[name]) - np.stack(commands["rcc"])).max(axis=1)
+            out[name]["max_abs_diff_vs_rcc_median"] = float(np.median(diff))
+    if "rcc" in out and "us_per_step" in out["rcc"]:
+        for name in wrappers:
+            out[name]["ratio_to_rcc"] = out[name]["us_per_step"] / out["rcc"]["us_per_step"]
+    return out
+
+
+# -- (b) single envs ---------------------------------------------------------------------------
+
+
+def _stepper(env: gym.Env, rng: np.random.Generator, steps: int) -> Callable[[], int]:
+    actions = [rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32) for _ in range(64)]
+
+    def run() -> int:
+        for k in range(steps):
+            *_, terminated, truncated, _ = env.step(actions[k % 64])
+            if terminated or truncated:
+                env.reset()
+        return steps
+
+    return run
+
+
+def single_env_rates(seconds: float, repeats: int) -> dict[str, Any]:
+    variants = {}
+    for env_id in IDS:
+        for filt in ("none", "rcc"):
+            env = gym.make(env_id, safety_filter=None if filt == "none" else filt)
+            env.reset(seed=0)
+            variants[f"{env_id}|{filt}"] = _stepper(env, np.random.default_rng(0), 50)
+    rates = _interleaved(variants, seconds, repeats)
+    out: dict[str, Any] = {}
+    for env_id in IDS:
+        raw, filt = rates[f"{env_id}|none"], rates[f"{env_id}|rcc"]
+        out[env_id] = {"raw_steps_per_s": raw, "rcc_steps_per_s": filt, "rcc_slowdown": raw["median"] / filt["median"]}
+    return out
+
+
+# -- (c) the batched env, the loop, the floor ---------------------------------------------------------
+
+
+def _batched(env_id: str, n: int, rng: np.random.Generator) -> tuple[ArmReachVectorEnv, Callable[[], int]]:
+    venv = gym.make_vec(env_id, n, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    actions = [rng.uniform(-1.0, 1.0, venv.action_space.shape).astype(np.float32) for _ in range(8)]
+    steps = max(1, 2048 // n)
+    counter = [0]
+
+    def run() -> int:
+        for _ in range(steps):
+            venv.step(actions[counter[0] % 8])
+            counter[0] += 1
+        return steps * n
+
+    return venv, run
+
+
+def _loop(env_id: str, n: int, rng: np.random.Generator) -> Callable[[], int]:
+    envs = [gym.make(env_id) for _ in range(n)]
+    for i, env in enumerate(envs):
+        env.reset(seed=i)
+    actions = [rng.uniform(-1.0, 1.0, (n, *envs[0].action_space.shape)).astype(np.float32) for _ in range(8)]
+    counter = [0]
+
+    def run() -> int:
+        batch = actions[counter[0] % 8]
+        counter[0] += 1
+        for env, action in zip(envs, batch, strict=True):
+            *_, terminated, truncated, _ = env.step(action)
+            if terminated or truncated:
+                env.reset()
+        return n
+
+    return run
+
+
+def _floor(env_id: str, n: int, datas: int, rng: np.random.Generator) -> Callable[[], int]:
+    """The bare MuJoCo calls of one batched step over ``datas`` MjData (1, or one per env)."""
+    arm = gym.make(env_id, safety_filter=None).unwrapped
+    model, kin = arm.model, arm.kinematics
+    lim = arm.limits
+    q = rng.uniform(lim.q_min, lim.q_max, (n, arm.n))
+    q_b = q + 0.001
+    pool = [mujoco.MjData(model) for _ in range(datas)]
+    qpos = [d.qpos[: arm.n] for d in pool]
+    scratch = mujoco.MjData(model)
+    scratch_qpos = scratch.qpos[: arm.n]
+    jac = np.zeros((n, 3, model.nv))
+    pairs = [(int(g), int(o), int(model.geom_bodyid[g])) for g, o in kin.pairs]
+    fromto = np.zeros((n, len(pairs), 6))
+    pjac = np.zeros((n, len(pairs), 3, model.nv))
+    site = kin.site
+    kinematics, com_pos, jac_site = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_jacSite
+    geom_distance, mj_jac = mujoco.mj_geomDistance, mujoco.mj_jac
+    views = [[(g, o, body, fromto[i, k], fromto[i, k, :3], pjac[i, k]) for k, (g, o, body) in enumerate(pairs)]
+             for i in range(n)]  # fmt: skip
+
+    def run() -> int:
+        for i in range(n):
+            data = pool[i % datas]
+            qpos[i % datas][:] = q[i]
+            kinematics(model, data)
+            com_pos(model, data)
+            jac_site(model, data, jac[i], None, site)
+            for g, o, body, ft, point, pj in views[i]:
+                geom_distance(model, data, g, o, DISTANCE_HORIZON, ft)
+                mj_jac(model, data, pj, None, point, body)
+            scratch_qpos[:] = q_b[i]
+            kinematics(model, scratch)
+        return n
+
+    return run
+
+
+def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, repeats: int) -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    rng = np.random.default_rng(0)
+    for env_id in ids:
+        rows = []
+        loop_rate = float("nan")
+        for n in sorted(ns):
+            venv, batched = _batched(env_id, n, rng)
+            variants = {"batched": batched, "floor_1_data": _floor(env_id, n, 1, rng)}
+            if n <= FLOOR_MAX_DATA:
+                variants["floor_n_data"] = _floor(env_id, n, n, rng)
+            if n <= LOOP_MAX_N:
+                variants["loop"] = _loop(env_id, n, rng)
+            venv.unwrapped.timings.update(filter=0.0, kinematics=0.0, steps=0)
+            rates = _interleaved(variants, seconds, repeats)
+            t = venv.unwrapped.timings
+            row: dict[str, Any] = {"N": n, **{f"{k}_env_steps_per_s": v for k, v in rates.items()}}
+            env_steps = max(1, t["steps"] * n)
+            row["batched_filter_us_per_env_step"] = 1e6 * t["filter"] / env_steps
+            row["batched_kinematics_us_per_env_step"] = 1e6 * t["kinematics"] / env_steps
+            b = rates["batched"]["median"]
+            row["batched_over_floor_1_data"] = rates["floor_1_data"]["median"] / b
+            if "floor_n_data" in rates:
+                row["batched_over_floor_n_data"] = rates["floor_n_data"]["median"] / b
+            if "loop" in rates:
+                loop_rate = rates["loop"]["median"]  # per env step, flat in N: reused above LOOP_MAX_N
+            row["speedup_vs_loop"] = b / loop_rate
+            row["loop_measured_at_N"] = min(n, LOOP_MAX_N)
+            rows.append(row)
+            venv.close()
+            print(f"  {env_id} N={n}: {b:,.0f} env-steps/s", flush=True)
+        out[env_id] = rows
+    return out
+
+
+# -- (d) memory -----------------------------------------------------------------------------------
+
+
+def _rss_mb() -> float:
+    with open("/proc/self/statm") as f:
+        return int(f.read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 1e6
+
+
+def memory(n: int, first: int, total: int) -> dict[str, Any]:
+    """RSS and traced allocations of the batched env after ``first`` and ``total`` env steps."""
+    tracemalloc.start()
+    venv = gym.make_vec("RCC-7R-Reach-v0", n, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    rng = np.random.default_rng(0)
+    actions = [rng.uniform(-1.0, 1.0, venv.action_space.shape).astype(np.float32) for _ in range(8)]
+    marks: dict[str, Any] = {}
+    steps = 0
+    start = time.perf_counter()
+    for target in (first, total):
+        while steps * n < target:
+            venv.step(actions[steps % 8])
+            steps += 1
+        current, peak = tracemalloc.get_traced_memory()
+        marks[f"after_{target:.0e}"] = {
+            "env_steps": steps * n,
+            "rss_mb": _rss_mb(),
+            "max_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1e3,
+            "traced_current_mb": current / 1e6,
+            "traced_peak_mb": peak / 1e6,
+        }
+    elapsed = time.perf_counter() - start
+    tracemalloc.stop()
+    venv.close()
+    a, b = marks[f"after_{first:.0e}"], marks[f"after_{total:.0e}"]
+    return {
+        "N": n,
+        **marks,
+        "rss_growth_mb": b["rss_mb"] - a["rss_mb"],
+        "traced_growth_mb": b["traced_current_mb"] - a["traced_current_mb"],
+        "seconds_under_tracemalloc": elapsed,
+    }
+
+
+# -- report ----------------------------------------------------------------------------------------
+
+
+def markdown(results: dict[str, Any]) -> str:
+    lines = ["### (a) filter time per step, RCC-7R-Wall-v0, same recorded states", ""]
+    lines += ["| filter | µs/step (median) | × rcc |", "|---|---:|---:|"]
+    for name, r in results["filters"].items():
+        if "skipped" in r:
+            lines.append(f"| {name} | skipped: {r['skipped']} | |")
+        else:
+            lines.append(f"| {name} | {r['us_per_step']:.0f} | {r.get('ratio_to_rcc', float('nan')):.2f} |")
+    lines += ["", "### (b) one env, steps/s", "", "| id | raw | rcc | raw/rcc |", "|---|---:|---:|---:|"]
+    for env_id, r in results["single"].items():
+        raw, filt = r["raw_steps_per_s"]["median"], r["rcc_steps_per_s"]["median"]
+        lines.append(f"| {env_id} | {raw:,.0f} | {filt:,.0f} | {r['rcc_slowdown']:.1f} |")
+    lines += ["", "### (c) batched env (rcc filter), env-steps/s", ""]
+    lines += [
+        "| id | N | batched | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
+        "| batched/floor(1) cost | batched/floor(N) cost | filter µs | MuJoCo µs |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for env_id, rows in results["batched"].items():
+        for r in rows:
+
+            def med(key: str, row: dict = r) -> str:
+                return f"{row[key]['median']:,.0f}" if key in row else "–"
+
+            speed = f"{r['speedup_vs_loop']:.0f}×"
+            if r["loop_measured_at_N"] != r["N"]:
+                speed += f" (loop at N={r['loop_measured_at_N']})"
+            over_n = f"{r['batched_over_floor_n_data']:.2f}" if "batched_over_floor_n_data" in r else "–"
+            lines.append(
+                f"| {env_id} | {r['N']} | {med('batched_env_steps_per_s')} | {med('loop_env_steps_per_s')} | {speed} "
+                f"| {med('floor_1_data_env_steps_per_s')} | {med('floor_n_data_env_steps_per_s')} "
+                f"| {r['batched_over_floor_1_data']:.2f} | {over_n} "
+                f"| {r['batched_filter_us_per_env_step']:.2f} | {r['batched_kinematics_us_per_env_step']:.2f} |"
+            )
+    m = results["memory"]
+    keys = [k for k in m if k.startswith("after_")]
+    lines += ["", f"### (d) memory, batched RCC-7R-Reach-v0, N = {m['N']}", ""]
+    lines += ["| after env steps | RSS MB | peak RSS MB | traced MB | traced peak MB |", "|---:|---:|---:|---:|---:|"]
+    for k in keys:
+        r = m[k]
+        lines.append(
+            f"| {r['env_steps']:,} | {r['rss_mb']:.1f} | {r['max_rss_mb']:.1f} "
+            f"| {r['traced_current_mb']:.2f} | {r['traced_peak_mb']:.2f} |"
+        )
+    lines.append(f"\nGrowth: RSS {m['rss_growth_mb']:+.2f} MB, traced {m['traced_growth_mb']:+.3f} MB.")
+    return "\n".join(lines)
+
+
+def figure(results: dict[str, Any], path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(9, 4.5))
+    colours = dict(zip(results["batched"], ("tab:green", "tab:blue", "tab:red"), strict=False))
+    for env_id, rows in results["batched"].items():
+        c = colours[env_id]
+        ns = [r["N"] for r in rows]
+        ax.plot(ns, [r["batched_env_steps_per_s"]["median"] for r in rows], "o-", color=c, label=f"{env_id} batched")
+        ax.plot(ns, [r["floor_1_data_env_steps_per_s"]["median"] for r in rows], ":", color=c, label="  MuJoCo floor")
+        loop = [r for r in rows if "loop_env_steps_per_s" in r]
+        ax.plot([r["N"] for r in loop], [r["loop_env_steps_per_s"]["median"] for r in loop], "x--", color=c,
+                label="  loop of single envs")  # fmt: skip
+    ax.set_xscale("log", base=2)
+    ax.set_yscale("log")
+    ns = sorted({r["N"] for rows in results["batched"].values() for r in rows})
+    ax.set_xticks(ns, [str(n) for n in ns])
+    ax.set_xlabel("number of envs N")
+    ax.set_ylabel("env steps per second")
+    ax.set_title(f"rcc filter, batched vs loop ({os.cpu_count()}-core machine, load shared)")
+    ax.grid(True, which="both", alpha=0.3)
+    ax.legend(fontsize=7, loc="center left", bbox_to_anchor=(1.01, 0.5))
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> dict[str, Any]:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="fewer ids, states and repeats (under a minute)")
+    parser.add_argument("--out", type=Path, default=Path("runs/bench.json"))
+    parser.add_argument("--figure", type=Path, default=Path("docs/figures/bench_batched.png"))
+    args = parser.parse_args(argv)
+    quick = args.quick
+    seconds, repeats = (0.15, 2) if quick else (1.0, 3)
+    start = time.perf_counter()
+    results: dict[str, Any] = {
+        "machine": {
+            "platform": platform.platform(),
+            "python": platform.python_version(),
+            "cpus": os.cpu_count(),
+            "load_average_at_start": os.getloadavg(),
+            "numpy": np.__version__,
+            "mujoco": mujoco.__version__,
+            "rcc_gym": rcc_gym.__version__,
+        },
+        "quick": quick,
+    }
+    print("(d) memory (first, in a clean process)", f"[{time.perf_counter() - start:.0f} s]", flush=True)
+    results["memory"] = memory(1024, 10_000, 100_000 if quick else 1_000_000)
+    print("(a) filters on recorded states", f"[{time.perf_counter() - start:.0f} s]", flush=True)
+    results["filters"] = filter_times(record_states(200 if quick else 2000), repeats)
+    print("(b) single envs", f"[{time.perf_counter() - start:.0f} s]", flush=True)
+    results["single"] = single_env_rates(seconds, repeats)
+    print("(c) batched", f"[{time.perf_counter() - start:.0f} s]", flush=True)
+    ids = ("RCC-7R-Reach-v0", WALL) if quick else IDS
+    results["batched"] = batched_rates(ids, NS, seconds, repeats)
+    results["seconds"] = time.perf_counter() - start
+    results["machine"]["load_average_at_end"] = os.getloadavg()
+    args.out.parent.mkdir(parents=True, exist_ok=True)
+    args.out.write_text(json.dumps(results, indent=2))
+    figure(results, args.figure)
+    print(markdown(results))
+    print(f"\nwrote {args.out} and {args.figure} in {results['seconds']:.0f} s")
+    return results
+
+
+if __name__ == "__main__":
+    main()
