@@ -161,6 +161,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         except (ValueError, OSError) as exc:
             raise InvalidConfigError(f"model_path: cannot load {robot.model_path!r}: {exc}") from exc
         self.data = mujoco.MjData(self.model)
+        self._sample_data = mujoco.MjData(self.model)  # scratch for start/target sampling
         self.kinematics = ArmKinematics(self.model, robot.ee_site, robot.task_axes, robot.obstacle_geoms)
         self.limits: JointLimits = self.kinematics.joint_limits(robot.velocity_limits, robot.acceleration_limits)
         self.n = self.limits.n
@@ -187,11 +188,15 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         options = options or {}
-        q = self._check_vector("options['q']", options["q"], self.n) if "q" in options else self._free_configuration()
+        q = (
+            self._check_vector("options['q']", options["q"], self.n)
+            if "q" in options
+            else self.free_configuration(self.np_random)
+        )
         if "target" in options:
             target = self._check_vector("options['target']", options["target"], self.m)
         else:
-            target = self.kinematics.forward(self._free_configuration())
+            target = self.kinematics.forward(self.free_configuration(self.np_random))
         self.q, self.v, self.target = q.copy(), np.zeros(self.n), target.copy()
         self._totals = dict.fromkeys(COST_KINDS, 0.0)
         self.kinematics.update(self.data, self.q)
@@ -331,17 +336,17 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             info[f"episode_cost_{kind}"] = self._totals[kind]
         return info
 
-    def _free_configuration(self) -> FloatArray:
+    def free_configuration(self, rng: np.random.Generator) -> FloatArray:
+        """A configuration [rad] uniform in the inner ranges and ``clearance`` from obstacles, drawn from ``rng``."""
         lim = self.limits
         span = lim.q_max - lim.q_min
         lo, hi = lim.q_min + self.start_margin * span, lim.q_max - self.start_margin * span
-        scratch = mujoco.MjData(self.model)
         for _ in range(1000):
-            q = self.np_random.uniform(lo, hi)
+            q = rng.uniform(lo, hi)
             if not len(self.kinematics.pairs):
                 return q
-            self.kinematics.update(scratch, q)
-            if self.kinematics.distances(scratch).min() > self.clearance:
+            self.kinematics.update(self._sample_data, q)
+            if self.kinematics.distances(self._sample_data).min() > self.clearance:
                 return q
         raise InvalidConfigError("no configuration clear of the obstacles found in 1000 draws")
 

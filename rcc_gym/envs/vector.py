@@ -59,7 +59,7 @@ from rcc_gym.control import Obstacles, RccFilter
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.envs.reach import COST_KINDS, RAW_DAMPING, VIOLATION_TOLERANCE, ArmReachEnv
 from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
-from rcc_gym.robots.kinematics import DISTANCE_HORIZON
+from rcc_gym.robots.kinematics import DISTANCE_HORIZON, pair_normals, points_in_body_frames
 
 BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
 """Filters that :class:`ArmReachVectorEnv` runs batched."""
@@ -173,10 +173,6 @@ class ArmReachVectorEnv(VectorEnv):
         # what the filter needs at q(k)
         self._need_jac = arm.action_type == "operational"
         self._need_obstacles = self.filter is not None and p > 0
-        lim = arm.limits
-        span = lim.q_max - lim.q_min
-        self._start_lo = lim.q_min + arm.start_margin * span
-        self._start_hi = lim.q_max - arm.start_margin * span
 
         # per-env state
         self.q = np.zeros((big_n, n))
@@ -257,22 +253,10 @@ class ArmReachVectorEnv(VectorEnv):
     def _pair_geometry(self, envs: np.ndarray | range) -> None:
         """Normals and closest points in body frames, as :meth:`ArmKinematics.obstacle_pairs`."""
         sel = slice(None) if isinstance(envs, range) and len(envs) == self.num_envs else np.asarray(envs)
-        d = self._dist[sel]
         point = self._fromto[sel, :, :3]
-        gap = self._fromto[sel, :, 3:] - point
-        norm = np.sqrt(np.einsum("...k,...k->...", gap, gap))
-        # fromto runs from the link to the obstacle when apart and the other way when they
-        # overlap: n points toward the obstacle in both cases; touching geoms (no gap) take
-        # the direction to the obstacle's centre.
-        centre = self._obstacle_xpos - point
-        touching = norm <= 1e-12
-        direction = np.where(touching[..., None], centre, np.where(d[..., None] < 0.0, -gap, gap))
-        length = np.where(touching, np.sqrt(np.einsum("...k,...k->...", centre, centre)), norm)
-        normal = direction / np.maximum(length, 1e-12)[..., None]
-        self._normal[sel] = normal
-        body_pos = self._xpos[sel][:, self._pair_bodies]
-        body_rot = self._xmat[sel][:, self._pair_bodies].reshape(*d.shape, 3, 3)
-        self._local[sel] = np.einsum("...ji,...j->...i", body_rot, point - body_pos)
+        self._normal[sel] = pair_normals(self._dist[sel], self._fromto[sel], self._obstacle_xpos)
+        bodies = self._pair_bodies
+        self._local[sel] = points_in_body_frames(point, self._xpos[sel][:, bodies], self._xmat[sel][:, bodies])
 
     def _forward(self, q_b: FloatArray) -> FloatArray:
         """End-effector task coordinates at ``q_b`` (N, n) [m], shape (N, m) (scratch data)."""
@@ -318,18 +302,6 @@ class ArmReachVectorEnv(VectorEnv):
             self._rngs[i], self._rng_seeds[i] = rng, seed
         return rng
 
-    def _free_configuration(self, rng: np.random.Generator) -> FloatArray:
-        """As :meth:`ArmReachEnv._free_configuration`, drawing from ``rng`` in the same order."""
-        kin, scratch = self.arm.kinematics, self._scratch
-        for _ in range(1000):
-            q = rng.uniform(self._start_lo, self._start_hi)
-            if not self._p:
-                return q
-            kin.update(scratch, q)
-            if kin.distances(scratch).min() > self.arm.clearance:
-                return q
-        raise InvalidConfigError("no configuration clear of the obstacles found in 1000 draws")
-
     def _reset_envs(self, envs: np.ndarray, seeds: Sequence[int | None], options: dict[str, Any]) -> None:
         arm, kin, scratch, n = self.arm, self.arm.kinematics, self._scratch, self.n
         q_opt = arm._check_vector("options['q']", options["q"], n) if "q" in options else None
@@ -338,11 +310,11 @@ class ArmReachVectorEnv(VectorEnv):
             if seed is not None:
                 self._rngs[i], self._rng_seeds[i] = seeding.np_random(seed)
             rng = self._rng(i)
-            q = q_opt if q_opt is not None else self._free_configuration(rng)
+            q = q_opt if q_opt is not None else self.arm.free_configuration(rng)
             if t_opt is not None:
                 target = t_opt
             else:
-                kin.update(scratch, self._free_configuration(rng))
+                kin.update(scratch, self.arm.free_configuration(rng))
                 target = kin.ee_position(scratch)
             self.q[i], self.target[i] = q, target
         self.v[envs] = 0.0

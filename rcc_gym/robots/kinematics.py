@@ -112,19 +112,10 @@ class ArmKinematics:
         for i, (g, o) in enumerate(self.pairs):  # one MuJoCo call each: distance, then the Jacobian at A
             dist[i] = mujoco.mj_geomDistance(model, data, g, o, DISTANCE_HORIZON, fromto[i])
             mujoco.mj_jac(model, data, jac[i], None, fromto[i, :3], self._pair_bodies[i])
-        point, gap = fromto[:, :3], fromto[:, 3:] - fromto[:, :3]
-        norm = np.sqrt(np.einsum("mk,mk->m", gap, gap))
-        # fromto runs from the link to the obstacle when apart and the other way when they
-        # overlap: n must point toward the obstacle in both cases. Touching geoms (no gap)
-        # take the direction to the obstacle's centre.
-        centre = data.geom_xpos[self.pairs[:, 1]] - point
-        touching = norm <= 1e-12
-        direction = np.where(touching[:, None], centre, np.where(dist[:, None] < 0.0, -gap, gap))
-        length = np.where(touching, np.sqrt(np.einsum("mk,mk->m", centre, centre)), norm)
-        normal = direction / np.maximum(length, 1e-12)[:, None]
+        point = fromto[:, :3]
+        normal = pair_normals(dist, fromto, data.geom_xpos[self.pairs[:, 1]])
         bodies = self._pair_bodies
-        rot = data.xmat[bodies].reshape(-1, 3, 3)
-        local = np.einsum("mji,mj->mi", rot, point - data.xpos[bodies])  # A in its body's frame
+        local = points_in_body_frames(point, data.xpos[bodies], data.xmat[bodies])
 
         def positions_at(q: FloatArray) -> FloatArray:
             self.update(self._scratch, q)
@@ -173,6 +164,30 @@ class ArmKinematics:
             # distance bound from joint chain[k]: hops from k to the end, then the tail
             reach[i, chain] = np.concatenate([np.cumsum(hops[::-1])[::-1], [0.0]]) + tail
         return reach
+
+
+def pair_normals(distance: FloatArray, fromto: FloatArray, obstacle_centre: FloatArray) -> FloatArray:
+    """Unit normals ``n`` from each pair's closest point A toward its obstacle, shape (..., m, 3).
+
+    ``fromto`` (..., m, 6) is what ``mj_geomDistance`` writes: the closest points
+    on the link, then on the obstacle. It runs from the link to the obstacle
+    when they are apart and the other way when they overlap, so ``n`` flips
+    with the sign of ``distance``; touching geoms (no gap) take the direction
+    to the obstacle's centre.
+    """
+    point, gap = fromto[..., :3], fromto[..., 3:] - fromto[..., :3]
+    norm = np.sqrt(np.einsum("...k,...k->...", gap, gap))
+    centre = obstacle_centre - point
+    touching = norm <= 1e-12
+    direction = np.where(touching[..., None], centre, np.where(distance[..., None] < 0.0, -gap, gap))
+    length = np.where(touching, np.sqrt(np.einsum("...k,...k->...", centre, centre)), norm)
+    return direction / np.maximum(length, 1e-12)[..., None]
+
+
+def points_in_body_frames(point: FloatArray, body_pos: FloatArray, body_xmat: FloatArray) -> FloatArray:
+    """World points (..., m, 3) in the frames of their bodies (``xpos`` (..., m, 3), ``xmat`` (..., m, 9))."""
+    rot = body_xmat.reshape(body_xmat.shape[:-1] + (3, 3))
+    return np.einsum("...ji,...j->...i", rot, point - body_pos)
 
 
 def _lookup(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, arg: str) -> int:
