@@ -122,6 +122,7 @@ def _eval(args: argparse.Namespace) -> int:
         "min_wall_distance",
         "success_rate",
         "mean_final_distance",
+        "mean_tracking_error",
         "fallbacks",
         "filter_time_us",
     ]
@@ -136,6 +137,7 @@ def _eval(args: argparse.Namespace) -> int:
             "" if r["min_wall_distance"] is None else f"{r['min_wall_distance']:.4f}",
             f"{r['success_rate']:.2f}",
             f"{r['mean_final_distance']:.3f}",
+            f"{r['mean_tracking_error']:.3f}",
             r["fallbacks"],
             f"{r['filter_time_us']:.0f}",
         ]

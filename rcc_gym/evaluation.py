@@ -113,7 +113,7 @@ def evaluate(
 ) -> dict[str, Any]:
     """One row of the evaluation table: ``episodes`` seeded episodes of one (env, filter, agent)."""
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
-    steps, final_distance = 0, []
+    steps, final_distance, tracking = 0, [], []
     violations = dict.fromkeys(COST_KINDS, 0)
     successes, fallbacks, min_distance = 0, 0, np.inf
     start = time.perf_counter()
@@ -126,6 +126,7 @@ def evaluate(
         successes += bool(rec.success[-1])
         fallbacks += int(rec.fallback.sum())
         final_distance.append(float(np.linalg.norm(rec.ee[-1] - rec.target[-1])))
+        tracking.append(float(np.mean(np.linalg.norm(rec.ee - rec.target, axis=-1))))
         if np.isfinite(rec.distance).any():
             min_distance = min(min_distance, float(np.nanmin(rec.distance)))
     timer = filter_timer(env)
@@ -140,6 +141,7 @@ def evaluate(
         "min_wall_distance": None if not np.isfinite(min_distance) else min_distance,
         "success_rate": successes / episodes,
         "mean_final_distance": float(np.mean(final_distance)),
+        "mean_tracking_error": float(np.mean(tracking)),
         "fallbacks": fallbacks,
         "filter_time_us": (1e6 * timer.command_seconds / timer.command_calls) if timer and timer.command_calls else 0.0,
         "wall_clock_s": time.perf_counter() - start,
