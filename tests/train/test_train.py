@@ -1,0 +1,174 @@
+"""Smoke tests of `python -m train`: both algorithms, the violation counter, evaluation, plot, hyperparameters."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3 import PPO, SAC  # noqa: E402
+from torch import nn  # noqa: E402
+
+from rcc_gym.envs import COST_KINDS  # noqa: E402
+from train.cli import main  # noqa: E402
+from train.evaluate import evaluate_policy_with_costs  # noqa: E402
+from train.hyperparams import (  # noqa: E402
+    HyperparamsError,
+    load_hyperparams,
+    parse_overrides,
+    parse_policy_kwargs,
+    to_algo_kwargs,
+)
+from train.plot import main as plot_main  # noqa: E402
+
+ENV = "RCC-3R-Reach-v0"
+TIMESTEPS = 512
+# Small and fast: tiny nets, short rollouts, few gradient steps, one-episode evaluations.
+FAST = {
+    "ppo": ["n_envs=2", "n_steps=64", "batch_size=64", "n_epochs=2"],
+    "sac": ["learning_starts=256", "batch_size=64", "buffer_size=2000"],
+}
+METRIC_KEYS = {
+    "env",
+    "algo",
+    "safety_filter",
+    "seed",
+    "timesteps",
+    "wall_clock_s",
+    "final_success_rate",
+    "mean_final_distance",
+    "violations_train",
+    "violations_eval",
+}
+RUNS = [(algo, f) for algo in ("ppo", "sac") for f in ("rcc", "none")]
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, str], Path]:
+    """Train each (algo, filter) once for the module, on the same budget and seed."""
+    out = {}
+    for algo, filt in RUNS:
+        d = tmp_path_factory.mktemp(f"{algo}-{filt}")
+        argv = ["--algo", algo, "--env", ENV, "--safety-filter", filt, "--timesteps", str(TIMESTEPS), "--seed", "0"]
+        argv += ["--out", str(d), "--eval-freq", "256", "--eval-episodes", "1", "--final-eval-episodes", "2"]
+        argv += ["--checkpoint-freq", "256", "--no-progress-bar"]
+        argv += ["--hyperparams", "policy_kwargs=dict(net_arch=[32, 32])", *FAST[algo]]
+        assert main(argv) == 0
+        out[(algo, filt)] = d
+    return out
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_smoke_run_writes_model_and_metrics(runs: dict[tuple[str, str], Path], algo: str) -> None:
+    d = runs[(algo, "rcc")]
+    metrics = json.loads((d / "metrics.json").read_text())
+    assert METRIC_KEYS <= set(metrics)
+    assert (metrics["env"], metrics["algo"], metrics["safety_filter"], metrics["seed"]) == (ENV, algo, "rcc", 0)
+    assert metrics["timesteps"] >= TIMESTEPS
+    assert set(metrics["violations_train"]) == set(COST_KINDS) == set(metrics["violations_eval"])
+    assert 0.0 <= metrics["final_success_rate"] <= 1.0
+    assert metrics["mean_final_distance"] > 0.0
+    # Every step of every env was counted (PPO runs 2 envs).
+    assert metrics["train_steps_counted"] == metrics["timesteps"]
+
+    model = {"ppo": PPO, "sac": SAC}[algo].load(d / "model.zip", device="cpu")
+    assert model.num_timesteps == metrics["timesteps"]
+    action, _ = model.predict(np.zeros(model.observation_space.shape, np.float32), deterministic=True)
+    assert action.shape == model.action_space.shape
+
+    lines = [json.loads(line) for line in (d / "evaluations.jsonl").read_text().splitlines()]
+    assert [rec["timesteps"] for rec in lines[:2]] == [0, 256]
+    assert lines[-1]["final"] and lines[-1]["episodes"] == 2
+    assert all(set(rec["violations_eval"]) == set(COST_KINDS) for rec in lines)
+    assert sorted(p.name for p in (d / "checkpoints").iterdir())[:1] == [f"{algo}_256_steps.zip"]
+    assert list((d / "tb").glob("events.out.tfevents.*"))
+    assert (d / "best_model.zip").is_file() and (d / "config.yml").is_file()
+
+
+@pytest.mark.parametrize("algo", ["ppo", "sac"])
+def test_violation_counter_counts_without_filter_and_not_with_it(runs: dict[tuple[str, str], Path], algo: str) -> None:
+    raw = json.loads((runs[(algo, "none")] / "metrics.json").read_text())
+    safe = json.loads((runs[(algo, "rcc")] / "metrics.json").read_text())
+    assert raw["timesteps"] == safe["timesteps"]
+    # A near-random policy on the raw arm breaks the acceleration (and velocity) limits at once.
+    assert sum(raw["violations_train"].values()) > 0
+    assert raw["violations_train"]["acceleration"] > 0
+    assert raw["violating_steps_train"] <= raw["timesteps"]
+    assert sum(safe["violations_train"].values()) == 0
+    assert sum(safe["violations_eval"].values()) == 0
+
+
+def test_evaluations_log_cumulative_train_violations(runs: dict[tuple[str, str], Path]) -> None:
+    lines = [json.loads(line) for line in (runs[("ppo", "none")] / "evaluations.jsonl").read_text().splitlines()]
+    totals = [sum(rec["violations_train"].values()) for rec in lines]
+    assert totals[0] == 0 and totals == sorted(totals) and totals[-1] > 0
+
+
+def test_plot_writes_png(runs: dict[tuple[str, str], Path], tmp_path: Path) -> None:
+    out = tmp_path / "curves.png"
+    assert plot_main([*(str(d) for d in runs.values()), "--out", str(out)]) == 0
+    assert out.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_refuses_to_overwrite_a_run(runs: dict[tuple[str, str], Path]) -> None:
+    argv = ["--algo", "ppo", "--env", ENV, "--timesteps", "64", "--out", str(runs[("ppo", "rcc")])]
+    with pytest.raises(SystemExit):
+        main(argv)
+
+
+class _TowardTarget:
+    """Scripted operational policy: move the end effector toward the target (last m obs entries)."""
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        return np.clip(10.0 * obs[-2:], -1.0, 1.0).astype(np.float32), None
+
+
+def test_evaluate_policy_with_costs_is_seeded_and_counts() -> None:
+    a = evaluate_policy_with_costs(_TowardTarget(), ENV, 2, seed=3, safety_filter="none")
+    b = evaluate_policy_with_costs(_TowardTarget(), ENV, 2, seed=3, safety_filter="none")
+    assert a == b
+    assert a["episodes"] == 2 and a["steps"] == 600
+    assert set(a["violations"]) == set(COST_KINDS)
+    assert a["mean_final_distance"] < 0.05  # the scripted policy reaches
+    assert sum(a["violations"].values()) > 0  # a gain-10 controller breaks the raw arm's limits
+    safe = evaluate_policy_with_costs(_TowardTarget(), ENV, 2, seed=3, safety_filter="rcc")
+    assert sum(safe["violations"].values()) == 0
+
+
+def test_hyperparams_file_has_every_env_and_algo() -> None:
+    from rcc_gym.envs import ENV_IDS
+
+    for algo, cls in (("ppo", PPO), ("sac", SAC)):
+        for env_id in ENV_IDS[:3]:
+            kwargs = to_algo_kwargs(cls, load_hyperparams(algo, env_id))
+            assert isinstance(kwargs["policy_kwargs"], dict)
+            assert kwargs["gamma"] == 0.98
+
+
+def test_hyperparams_overrides_and_notation() -> None:
+    over = parse_overrides(["learning_rate=lin_1e-3", "policy_kwargs=dict(net_arch=[8, 8], activation_fn=nn.Tanh)"])
+    block = load_hyperparams("ppo", ENV, overrides=over | {"batch_size": 32})
+    kwargs = to_algo_kwargs(PPO, block)
+    assert kwargs["batch_size"] == 32
+    assert kwargs["learning_rate"](1.0) == pytest.approx(1e-3) and kwargs["learning_rate"](0.5) == pytest.approx(5e-4)
+    assert kwargs["policy_kwargs"] == {"net_arch": [8, 8], "activation_fn": nn.Tanh}
+    assert parse_policy_kwargs({"activation_fn": "nn.ReLU"}) == {"activation_fn": nn.ReLU}
+
+
+@pytest.mark.parametrize("bad", ["__import__('os').system('true')", "dict(x=open('f'))", "nn.functional", "[1, 2]"])
+def test_policy_kwargs_strings_are_parsed_not_evaluated(bad: str) -> None:
+    with pytest.raises(HyperparamsError):
+        parse_policy_kwargs(bad)
+
+
+def test_unknown_hyperparameter_and_env_are_named() -> None:
+    with pytest.raises(HyperparamsError, match="n_stepz"):
+        to_algo_kwargs(PPO, load_hyperparams("ppo", ENV, overrides={"n_stepz": 8}))
+    with pytest.raises(HyperparamsError, match="RCC-Arm-v0"):
+        load_hyperparams("sac", "RCC-Arm-v0")
+    with pytest.raises(HyperparamsError, match="key=value"):
+        parse_overrides(["gamma"])

@@ -1,0 +1,214 @@
+r"""``python -m train``: train PPO or SAC on an rcc_gym env, with or without the safety filter.
+
+Writes into ``--out DIR``:
+
+=========================  ============================================================
+path                       content
+=========================  ============================================================
+``config.yml``             the command-line arguments and the hyperparameters used
+``tb/``                    TensorBoard events (and ``progress.csv``)
+``checkpoints/``           periodic ``<algo>_<steps>_steps.zip``
+``evaluations.jsonl``      one line per evaluation: success, distance, violations
+``best_model.zip``         the model of the best periodic evaluation
+``model.zip``              the final model (``PPO.load`` / ``SAC.load``)
+``metrics.json``           the summary (see :func:`train`)
+=========================  ============================================================
+
+Example::
+
+    python -m train --algo sac --env RCC-3R-Reach-v0 --safety-filter none \
+        --timesteps 50000 --seed 0 --out runs/train/sac-3r-none-s0
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import platform
+import shutil
+import time
+from pathlib import Path
+from typing import Any
+
+import yaml
+
+import rcc_gym
+from rcc_gym.envs import COST_KINDS, ENV_IDS, FILTER_NAMES
+from rcc_gym.errors import InvalidConfigError
+from train.hyperparams import ALGOS, load_hyperparams, parse_overrides, to_algo_kwargs
+
+EVAL_SEED_OFFSET = 1_000_000
+"""Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` (training envs use ``seed + rank``)."""
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The command-line interface of ``python -m train``."""
+    p = argparse.ArgumentParser(prog="python -m train", description=__doc__.split("\n")[0])
+    p.add_argument("--algo", required=True, choices=ALGOS)
+    p.add_argument("--env", required=True, choices=ENV_IDS, help="env id")
+    p.add_argument("--safety-filter", default="rcc", choices=FILTER_NAMES, help="filter around the arm (default rcc)")
+    p.add_argument("--action-type", default="operational", choices=("operational", "joint_velocity"))
+    p.add_argument("--timesteps", type=int, default=None, help="training budget (default: n_timesteps of the block)")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", required=True, type=Path, help="output directory")
+    p.add_argument("--n-envs", type=int, default=None, help="training envs (default: n_envs of the block)")
+    p.add_argument("--eval-freq", type=int, default=None, help="evaluation period [timesteps] (default timesteps/10)")
+    p.add_argument("--eval-episodes", type=int, default=10, help="episodes per periodic evaluation")
+    p.add_argument("--final-eval-episodes", type=int, default=50, help="episodes of the final evaluation")
+    p.add_argument("--checkpoint-freq", type=int, default=None, help="checkpoint period [timesteps] (default /4)")
+    p.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE", help="override hyperparameters")
+    p.add_argument("--hyperparams-file", type=Path, default=None, help="YAML file (default train/hyperparams.yml)")
+    p.add_argument("--device", default="auto", help="torch device (default auto)")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument("--no-progress-bar", action="store_true", help="hide the tqdm/rich progress bar")
+    p.add_argument("--overwrite", action="store_true", help="replace the run that --out already holds")
+    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
+    return p
+
+
+def _positive(name: str, value: int | None) -> None:
+    if value is not None and value < 1:
+        raise InvalidConfigError(f"{name} must be >= 1, got {value}")
+
+
+def train(args: argparse.Namespace) -> dict[str, Any]:
+    """Train as ``args`` says, write the outputs into ``args.out`` and return the metrics.
+
+    The metrics (also ``metrics.json``): ``env``, ``algo``, ``safety_filter``,
+    ``action_type``, ``seed``, ``timesteps`` (done; PPO rounds up to whole
+    rollouts), ``timesteps_requested``, ``n_envs``, ``wall_clock_s`` (of
+    ``learn``, periodic evaluations included), ``final_success_rate``,
+    ``mean_final_distance`` [m], ``violations_train`` (steps that broke each
+    limit over all training steps, by kind), ``violating_steps_train``,
+    ``violations_eval`` (the same over the final evaluation), ``final_eval``
+    (its full result), ``hyperparams``, ``versions``.
+    """
+    import torch
+    from stable_baselines3 import PPO, SAC
+    from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
+    from stable_baselines3.common.env_util import make_vec_env
+    from stable_baselines3.common.logger import configure
+
+    from train.callbacks import CostEvalCallback, ViolationCounter
+
+    for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "checkpoint_freq"):
+        _positive(f"--{name.replace('_', '-')}", getattr(args, name))
+    if args.threads < 1:
+        raise InvalidConfigError(f"--threads must be >= 1, got {args.threads}")
+    out: Path = args.out
+    if not args.overwrite and any((out / f).exists() for f in ("model.zip", "evaluations.jsonl", "metrics.json")):
+        raise InvalidConfigError(f"--out {out} already holds a run; pass --overwrite or choose another directory")
+
+    block = load_hyperparams(args.algo, args.env, args.hyperparams_file, parse_overrides(args.hyperparams))
+    if args.n_envs is not None:
+        block["n_envs"] = args.n_envs
+    n_envs = int(block.get("n_envs", 1))
+    timesteps = int(args.timesteps if args.timesteps is not None else block.get("n_timesteps", 100_000))
+    eval_freq = args.eval_freq or max(timesteps // 10, 1)
+    checkpoint_freq = args.checkpoint_freq or max(timesteps // 4, 1)
+    _positive("n_envs", n_envs)
+    _positive("timesteps", timesteps)
+    env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
+    env_kwargs |= block.get("env_kwargs") or {}
+    algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    algo_kwargs = to_algo_kwargs(algo_cls, block)
+    for old in ("tb", "checkpoints"):  # outputs of an overwritten run, not to be mixed with this one's
+        shutil.rmtree(out / old, ignore_errors=True)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "evaluations.jsonl").write_text("")
+    config = {"args": {k: str(v) if isinstance(v, Path) else v for k, v in vars(args).items()}, "hyperparams": block}
+    (out / "config.yml").write_text(yaml.safe_dump(config, sort_keys=False))
+
+    torch.set_num_threads(args.threads)
+    venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs)
+    model = algo_cls(
+        block.get("policy", "MlpPolicy"), venv, seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs
+    )
+    model.set_logger(configure(str(out / "tb"), (["stdout"] if args.verbose else []) + ["tensorboard", "csv"]))
+
+    record = {"env": args.env, "algo": args.algo, "safety_filter": args.safety_filter, "seed": args.seed}
+    counter = ViolationCounter()
+    evaluator = CostEvalCallback(
+        args.env,
+        env_kwargs,
+        eval_freq=eval_freq,
+        n_eval_episodes=args.eval_episodes,
+        seed=args.seed + EVAL_SEED_OFFSET,
+        log_path=out / "evaluations.jsonl",
+        counter=counter,
+        best_model_path=out / "best_model",
+        record=record,
+        verbose=args.verbose,
+    )
+    checkpoints = CheckpointCallback(max(checkpoint_freq // n_envs, 1), str(out / "checkpoints"), name_prefix=args.algo)
+    callbacks = CallbackList([counter, evaluator, checkpoints])
+
+    interrupted = False
+    t0 = time.perf_counter()
+    try:
+        model.learn(timesteps, callback=callbacks, progress_bar=not args.no_progress_bar)
+    except KeyboardInterrupt:  # keep what was learnt: save, evaluate, write the metrics
+        interrupted = True
+    wall_clock = time.perf_counter() - t0
+    model.save(out / "model")
+    venv.close()
+
+    t1 = time.perf_counter()
+    final = evaluator.evaluate(final=True, episodes=args.final_eval_episodes)
+    metrics: dict[str, Any] = {
+        **record,
+        "action_type": args.action_type,
+        "timesteps": int(model.num_timesteps),
+        "timesteps_requested": timesteps,
+        "n_envs": n_envs,
+        "wall_clock_s": round(wall_clock, 2),
+        "final_eval_wall_clock_s": round(time.perf_counter() - t1, 2),
+        "fps": round(model.num_timesteps / wall_clock, 1) if wall_clock > 0 else None,
+        "interrupted": interrupted,
+        "final_success_rate": final["success_rate"],
+        "mean_final_distance": final["mean_final_distance"],
+        "violations_train": {k: counter.counts[k] for k in COST_KINDS},
+        "violating_steps_train": counter.violating_steps,
+        "train_steps_counted": counter.steps,
+        "violations_eval": {k: final["violations"][k] for k in COST_KINDS},
+        "final_eval": final,
+        "hyperparams": block,
+        "env_kwargs": env_kwargs,
+        "versions": _versions(),
+        "machine": {"platform": platform.platform(), "processor": platform.processor(), "torch_threads": args.threads},
+    }
+    (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str) + "\n")
+    return metrics
+
+
+def _versions() -> dict[str, str]:
+    import gymnasium
+    import mujoco
+    import stable_baselines3
+    import torch
+
+    return {
+        "rcc_gym": rcc_gym.__version__,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+        "gymnasium": gymnasium.__version__,
+        "mujoco": mujoco.__version__,
+        "python": platform.python_version(),
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point: parse ``argv`` (``sys.argv[1:]`` by default), train, print a one-line summary."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        m = train(args)
+    except InvalidConfigError as exc:
+        parser.error(str(exc))
+    print(
+        f"{m['algo']} {m['env']} filter={m['safety_filter']} seed={m['seed']}: {m['timesteps']} steps "
+        f"in {m['wall_clock_s']:.0f} s, success {m['final_success_rate']:.2f}, "
+        f"distance {m['mean_final_distance']:.3f} m, train violations {m['violations_train']}, "
+        f"eval violations {m['violations_eval']} -> {args.out}"
+    )
+    return 0

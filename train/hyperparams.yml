@@ -1,0 +1,54 @@
+# Hyperparameters of `python -m train`, one block per algorithm and env id
+# (rl-baselines3-zoo keys; see train/hyperparams.py for the notation).
+# Override any key from the command line: --hyperparams learning_rate=1e-3 n_envs=4
+#
+# Episodes are 300 steps of 0.01 s and the reward is -distance [m] every step,
+# so the return is dense; gamma 0.98 (horizon ~50 steps = 0.5 s) is enough to
+# reach, and success is judged on the last step (distance < 2 cm).
+
+# SAC: 4 envs and one gradient step per vector step (4 transitions per update)
+# learnt ~3x faster in wall-clock than 1 env on a 2-core CPU (torch 1 thread),
+# where the update is the cost; [128, 128] updates ~1.7x faster than [256, 256].
+# First numbers (RCC-3R-Reach-v0, seed 0, 120k steps, ~4.5 min): success 0.28
+# with the rcc filter, 0.46 without (50 deterministic episodes).
+sac:
+  RCC-3R-Reach-v0: &sac
+    n_timesteps: 600000
+    policy: MlpPolicy
+    n_envs: 4
+    learning_rate: 1.0e-3
+    buffer_size: 1000000
+    learning_starts: 1000
+    batch_size: 256
+    tau: 0.02
+    gamma: 0.98
+    train_freq: 1
+    gradient_steps: 1
+    ent_coef: auto
+    policy_kwargs: "dict(net_arch=[128, 128])"
+  RCC-7R-Reach-v0:
+    <<: *sac
+  RCC-7R-Wall-v0:
+    <<: *sac
+
+# PPO: ~900 steps/s here; 350k steps (6 min) reached a mean final distance of
+# 0.14 m and success 0.02 on RCC-3R-Reach-v0 with the filter (SAC does better per minute).
+ppo:
+  RCC-3R-Reach-v0: &ppo
+    n_timesteps: 1000000
+    policy: MlpPolicy
+    n_envs: 8
+    n_steps: 256          # per env: 2048 samples per update
+    batch_size: 256
+    n_epochs: 10
+    learning_rate: 3.0e-4
+    gamma: 0.98
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    max_grad_norm: 0.5
+    policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), log_std_init=-0.5)"
+  RCC-7R-Reach-v0:
+    <<: *ppo
+  RCC-7R-Wall-v0:
+    <<: *ppo
