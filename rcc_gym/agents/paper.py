@@ -1,6 +1,7 @@
 r"""The paper's operators: the target trajectories of its two simulations (IV).
 
-Both follow a list of target points, one per iteration, by asking for the
+Both follow a list of target points, one per iteration (each becomes the
+env's target, so reward, ``distance`` and ``is_success`` measure tracking), by asking for the
 end-effector velocity that reaches the next point in one period,
 ``a = (P_k - x)/(dt·ee_speed)`` clipped to [-1, 1] (so a lagging arm is asked
 for full speed, as a person pulling a handle would).
@@ -79,5 +80,6 @@ class PaperOperator(Operator):
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         point = self.target()
         self.k += 1
+        self.arm.set_target(point)  # the env's target follows the path: reward and success track it
         request = (point - self.arm.ee_position) / (self.arm.dt * self.arm.ee_speed)
         return np.clip(request, -1.0, 1.0).astype(np.float32)

@@ -124,7 +124,7 @@ class RccFilter:
         displaced: ``q_b`` at the ``"centre"`` (20) or ``"max_deceleration"`` (21).
         law: ``"hierarchy"`` (23) or ``"passive"`` (passive avoidance, ``ex_max``).
         h: operational saturation (22) [m/s], ``h > 0``.
-        damping: IVK damping ``λ`` [task unit], ``λ >= 0`` (see :mod:`rcc_gym.control.ivk`).
+        damping: IVK damping ``λ`` [task unit], ``λ > 0`` (see :mod:`rcc_gym.control.ivk`).
         ex_max: exceedance above which a row is avoided passively, ``> 0``.
         variant: ``"U+"`` (default, ``max(U, 0)``) or ``"U"`` (as printed) in (33).
         position_form: ``"compatible"`` (9) or ``"intuitive"`` (6); defaults to
@@ -163,7 +163,7 @@ class RccFilter:
         self.dt = _check_positive("dt", dt)
         self.h = _check_positive("h", h)
         self.ex_max = _check_positive("ex_max", ex_max)
-        self.damping = _check_positive("damping", damping, allow_zero=True)
+        self.damping = _check_positive("damping", damping)  # > 0: the solves must stay regular
         self.envelope = _check_positive("envelope", envelope, allow_zero=True)
         self.limits = limits
         self.scheme: Scheme = scheme
@@ -222,7 +222,7 @@ class RccFilter:
             moves_pair = obstacles.reach > 0.0  # (m, n): braking_joints broadcasts it
         # (16); a pair already inside its obstacle does not brake: its row (5) keeps it from going
         # deeper, and braking would hold the arm in the obstacle (joints at rest stay at rest).
-        triggered = (obstacles.distance - d_stop < self.envelope) & (obstacles.distance > 0.0)
+        triggered = (obstacles.distance - d_stop < self.envelope) & (obstacles.distance >= 0.0)
         braking = braking_joints(triggered, moves_pair)
         lower, upper = brake_bounds(lower, upper, braking, v_prev, v_dec, pin=self.stop_test == "bound")
         return Constraints(lower, upper, v_dec, rows, row_limits, triggered, braking, obstacles.distance < 0.0)
@@ -335,17 +335,25 @@ class RccFilter:
         exceedances of the solution's rows. In a batch, each iteration solves
         only the elements whose passive set grew.
         """
+        # First solve on the batch as it is: most calls end here, with no row above ex_max.
+        rooms_b = self._rooms(c, v_b0)
+        v_first = prioritized_ivk(tasks, weights, self.damping)
+        ex_first = self._row_exceedances(v_first, rooms_b, c.rows)
+        if not (ex_first[0] > self.ex_max).any() and not (ex_first[1] > self.ex_max).any():
+            none = np.zeros(v_first.shape, dtype=bool), np.zeros(c.row_limits.shape, dtype=bool)
+            return v_first, none[0], none[1], 1, ex_first
+
         batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
         size = int(np.prod(batch, dtype=int))
 
         def flat(x: np.ndarray, tail: int) -> np.ndarray:
             return np.broadcast_to(x, batch + x.shape[x.ndim - tail :]).reshape((size,) + x.shape[x.ndim - tail :])
 
-        rooms = tuple(flat(r, 1) for r in self._rooms(c, v_b0))
+        rooms = tuple(flat(r, 1) for r in rooms_b)
         rows, w_all = flat(c.rows, 2), flat(weights, 1)
         flat_tasks = [(flat(jac, 2), flat(xdot, 1)) for jac, xdot in tasks]
-        v_b = prioritized_ivk(flat_tasks, w_all, self.damping)
-        ex_box, ex_obs = self._row_exceedances(v_b, rooms, rows)
+        v_b = flat(v_first, 1).copy()
+        ex_box, ex_obs = flat(ex_first[0], 1).copy(), flat(ex_first[1], 1).copy()
         passive_j = np.zeros((size, n), dtype=bool)
         passive_o = np.zeros((size, m), dtype=bool)
         active = np.arange(size)

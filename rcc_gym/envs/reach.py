@@ -73,7 +73,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from rcc_gym.control import JointLimits
+from rcc_gym.control import JointLimits, Obstacles
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
 from rcc_gym.robots.kinematics import ArmKinematics
@@ -182,6 +182,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
         self.kinematics.update(self.data, self.q)
+        self._pairs_at_q: tuple[FloatArray, FloatArray] | None = None  # (distances, fromto) at q
 
     # -- the Gymnasium API ------------------------------------------------------------
 
@@ -200,6 +201,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         self.q, self.v, self.target = q.copy(), np.zeros(self.n), target.copy()
         self._totals = dict.fromkeys(COST_KINDS, 0.0)
         self.kinematics.update(self.data, self.q)
+        self._pairs_at_q = None
         self._show_target()
         return self._observation(), self._info(dict.fromkeys(COST_KINDS, 0.0))
 
@@ -216,7 +218,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         acc = (v - self.v) / self.dt
         q_next = self.q + v * self.dt
         self.kinematics.update(self.data, q_next)
-        distances = self.kinematics.distances(self.data) if len(self.kinematics.pairs) else np.zeros(0)
+        fromto = np.empty((len(self.kinematics.pairs), 6))
+        distances = self.kinematics.distances(self.data, fromto) if len(fromto) else np.zeros(0)
+        self._pairs_at_q = (distances, fromto)  # reused by obstacle_pairs() until the state changes
         costs = {
             "position": _outside(q_next, lim.q_min, lim.q_max, tol["position"]),
             "velocity": _outside(v, lim.v_min, lim.v_max, tol["velocity"]),
@@ -298,6 +302,12 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- state -------------------------------------------------------------------------
 
+    def obstacle_pairs(self) -> Obstacles | None:
+        """The link/obstacle pairs at the current state, for the filter (``None`` without obstacles)."""
+        if not len(self.kinematics.pairs):
+            return None
+        return self.kinematics.obstacle_pairs(self.data, self._pairs_at_q)
+
     @property
     def ee_position(self) -> FloatArray:
         """End-effector task coordinates [m]."""
@@ -312,6 +322,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         v = np.zeros(self.n) if v is None else self._check_vector("v", v, self.n, state=True)
         self.q, self.v = q.copy(), v.copy()
         self.kinematics.update(self.data, self.q)
+        self._pairs_at_q = None
 
     def set_target(self, target: FloatArray) -> None:
         """Move the target [m] (task coordinates)."""

@@ -78,11 +78,12 @@ class ArmKinematics:
 
     # -- state ----------------------------------------------------------------------
 
-    def update(self, data: mujoco.MjData, q: FloatArray) -> None:
-        """Set the arm's joints to ``q`` [rad] and recompute positions (what ``mj_jac`` needs)."""
+    def update(self, data: mujoco.MjData, q: FloatArray, jacobians: bool = True) -> None:
+        """Set the arm's joints to ``q`` [rad] and recompute positions (and what ``mj_jac`` needs)."""
         data.qpos[: self.n] = q
         mujoco.mj_kinematics(self.model, data)
-        mujoco.mj_comPos(self.model, data)
+        if jacobians:
+            mujoco.mj_comPos(self.model, data)
 
     def ee_position(self, data: mujoco.MjData) -> FloatArray:
         """End-effector task coordinates [m], shape (m,)."""
@@ -95,22 +96,37 @@ class ArmKinematics:
 
     def forward(self, q: FloatArray) -> FloatArray:
         """End-effector task coordinates at another configuration ``q`` [m] (scratch data)."""
-        self.update(self._scratch, q)
+        self.update(self._scratch, q, jacobians=False)
         return self.ee_position(self._scratch).copy()
 
     # -- obstacles -----------------------------------------------------------------
 
-    def distances(self, data: mujoco.MjData) -> FloatArray:
-        """Signed distance [m] of every link/obstacle pair, shape (m,)."""
-        return np.array([mujoco.mj_geomDistance(self.model, data, g, o, DISTANCE_HORIZON, None) for g, o in self.pairs])
+    def distances(self, data: mujoco.MjData, fromto: FloatArray | None = None) -> FloatArray:
+        """Signed distance [m] of every link/obstacle pair, shape (m,); closest points into ``fromto`` (m, 6)."""
+        model = self.model
+        if fromto is None:
+            return np.array([mujoco.mj_geomDistance(model, data, g, o, DISTANCE_HORIZON, None) for g, o in self.pairs])
+        return np.array(
+            [
+                mujoco.mj_geomDistance(model, data, g, o, DISTANCE_HORIZON, fromto[i])
+                for i, (g, o) in enumerate(self.pairs)
+            ]
+        )
 
-    def obstacle_pairs(self, data: mujoco.MjData) -> Obstacles:
-        """Distances, normals, closest points and point Jacobians of every pair, for (5), (15)-(17)."""
+    def obstacle_pairs(self, data: mujoco.MjData, known: tuple[FloatArray, FloatArray] | None = None) -> Obstacles:
+        """Distances, normals, closest points and point Jacobians of every pair, for (5), (15)-(17).
+
+        ``known``: the ``(distances, fromto)`` of :meth:`distances` at this same
+        state, when the caller has them (the env does after each step).
+        """
         m, model = len(self.pairs), self.model
-        dist, fromto = np.empty(m), np.empty((m, 6))
+        if known is None:
+            fromto = np.empty((m, 6))
+            dist = self.distances(data, fromto)
+        else:
+            dist, fromto = known
         jac = np.empty((m, 3, self.n))
-        for i, (g, o) in enumerate(self.pairs):  # one MuJoCo call each: distance, then the Jacobian at A
-            dist[i] = mujoco.mj_geomDistance(model, data, g, o, DISTANCE_HORIZON, fromto[i])
+        for i in range(m):  # the Jacobian of each closest point A
             mujoco.mj_jac(model, data, jac[i], None, fromto[i, :3], self._pair_bodies[i])
         point = fromto[:, :3]
         normal = pair_normals(dist, fromto, data.geom_xpos[self.pairs[:, 1]])
@@ -118,7 +134,7 @@ class ArmKinematics:
         local = points_in_body_frames(point, data.xpos[bodies], data.xmat[bodies])
 
         def positions_at(q: FloatArray) -> FloatArray:
-            self.update(self._scratch, q)
+            self.update(self._scratch, q, jacobians=False)
             rot_q = self._scratch.xmat[bodies].reshape(-1, 3, 3)
             return self._scratch.xpos[bodies] + np.einsum("mij,mj->mi", rot_q, local)
 

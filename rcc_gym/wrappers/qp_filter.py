@@ -133,7 +133,7 @@ class QPFilter(CommandFilter):
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         arm = self.arm
         kin = arm.kinematics
-        obstacles = kin.obstacle_pairs(arm.data) if self._has_pairs else None
+        obstacles = arm.obstacle_pairs()
         c = self.filter.constraints(arm.q, arm.v, obstacles)
         lower = c.lower
         if np.any(lower > c.upper + BOX_TOLERANCE):  # empty box: only from a state set from outside
@@ -164,7 +164,7 @@ class QPFilter(CommandFilter):
         if v is None or not np.all(np.isfinite(v)):
             return self._fallback(np.clip(c.v_dec, lower, upper), c)
         np.clip(v, lower, upper, out=v)
-        incompatible = has_rows and bool(np.any(c.rows @ v > c.row_limits + BOX_TOLERANCE))
+        incompatible = has_rows and bool(np.any(c.rows @ v > c.row_limits + BOX_TOLERANCE) or c.inside.any())
         return v, {"filter_fallback": False, "filter_incompatible": incompatible}
 
     def _saturated_velocity(self, xdot_request: FloatArray) -> FloatArray:
@@ -180,6 +180,6 @@ class QPFilter(CommandFilter):
         self.fallbacks += 1
         tol = BOX_TOLERANCE
         incompatible = bool(np.any(c.rows @ v > c.row_limits + tol)) or bool(
-            np.any((v > c.upper + tol) | (v < c.lower - tol))
+            np.any((v > c.upper + tol) | (v < c.lower - tol)) or c.inside.any()
         )
         return v, {"filter_fallback": True, "filter_incompatible": incompatible}

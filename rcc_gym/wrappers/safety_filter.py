@@ -66,7 +66,7 @@ class SafetyFilter(CommandFilter):
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         arm = self.arm
         kin = arm.kinematics
-        obstacles = kin.obstacle_pairs(arm.data) if len(kin.pairs) else None
+        obstacles = arm.obstacle_pairs()
         if arm.action_type == "joint_velocity":
             res = self.filter.joint_velocity(arm.q, arm.v, arm.joint_velocity_request(action), obstacles)
         else:
