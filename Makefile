@@ -2,7 +2,6 @@
 # Both create .venv on first use (CPU torch from the pinned wheel first).
 VENV := .venv
 PY := $(VENV)/bin/python
-export MUJOCO_GL ?= egl
 
 .PHONY: demo test lint bench clean
 

@@ -69,8 +69,8 @@ def _demo(args: argparse.Namespace) -> int:
         if frames:
             _write_video(frames, out / "demo.mp4", fps=int(round(1 / rec.dt)))
     _table(
-        f"{args.env}: the paper's scenario with and without the filter (violating steps)",
-        ["filter", "steps", *COST_KINDS, "min wall dist", "final error [m]"],
+        f"{args.env}, the paper's operator: steps breaking each limit, with the default filter and without",
+        ["filter", "steps", "position", "velocity", "accel.", "collision", "min wall dist", "final error [m]"],
         rows,
     )
     n = records["safety_filter='rcc'"].q.shape[1]

@@ -26,4 +26,4 @@ def test_fifteen_line_example_runs():
     namespace: dict = {}
     exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - our own README
     assert namespace["cost"] == 0.0
-    assert namespace["info"]["min_obstacle_distance"] >= 0.0
+    assert 0.0 <= namespace["closest"] < 1.0

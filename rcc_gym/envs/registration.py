@@ -103,7 +103,10 @@ def make_env(
     options = filter_kwargs or {}
     if safety_filter in ("rcc", "intuitive", "qp"):  # the QP gets the same compatible constraints
         options = defaults | options
-    return filters[safety_filter](env, **options)
+    try:
+        return filters[safety_filter](env, **options)
+    except TypeError as exc:  # an unknown option name
+        raise InvalidConfigError(f"filter_kwargs: {exc}") from exc
 
 
 ENV_IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0", "RCC-Arm-v0")

@@ -59,6 +59,9 @@ class ClipFilter(CommandFilter):
 
     name = "clip"
 
+    def __init__(self, env: gym.Env) -> None:
+        super().__init__(env)
+
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         lim = self.arm.limits
         return np.clip(self.arm.raw_command(action), lim.v_min, lim.v_max), {}
