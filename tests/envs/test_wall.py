@@ -77,7 +77,7 @@ def test_bound_keeps_its_invariant():
     assert worst >= -1e-12
 
 
-def test_obstacle_row_violated_at_q_b_falls_back_and_reports():
+def test_link_near_the_wall_at_speed_brakes_at_full_deceleration():
     # A state set from outside: a link 2 mm from the wall moving into it at full speed.
     env = gym.make("RCC-7R-Wall-v0")
     arm = env.unwrapped
