@@ -23,7 +23,8 @@ lint: $(VENV)/.installed
 	$(PY) -m ruff check . && $(PY) -m ruff format --check .
 
 bench: $(VENV)/.installed
-	$(PY) -m benchmarks
+	$(PY) -m benchmarks.speed --out runs/bench.json
+	$(PY) -m benchmarks.wall_stop_tests --out runs/wall_stop_tests.json
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache
