@@ -397,25 +397,30 @@ class RccFilter:
         iterations: int,
         exceedances: tuple[FloatArray, FloatArray] | None = None,
     ) -> FilterResult:
+        has_rows = bool(c.row_limits.shape[-1])
         rooms = self._rooms(c, v_b0)
         ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, rooms, c.rows)
         p = scale_factor(ex_box, ex_obs)  # (26)
         command = displaced_command(v_b0, p, v_b)  # (19)
         tol = BOX_TOLERANCE
+        upper, lower = c.upper + tol, c.lower - tol
         if self.scheme == "displaced":
-            empty = (c.lower > c.upper + tol).any(axis=-1)
-            fallback = empty | (rooms[2] < -tol).any(axis=-1)
+            fallback = (c.lower > upper).any(axis=-1)  # an empty box
+            if has_rows:
+                fallback |= (rooms[2] < -tol).any(axis=-1)  # an obstacle row already violated at q_b
             if fallback.any():
                 command = np.where(fallback[..., None], c.v_dec, command)
         else:
             fallback = np.zeros(p.shape, dtype=bool)
-        row_velocity = (c.rows @ command[..., None])[..., 0]
-        over_box = (command > c.upper + tol) | (command < c.lower - tol)
-        over_rows = row_velocity > c.row_limits + tol
-        # a link already inside its obstacle breaks (5) whatever the command: reported as well
-        incompatible = over_box.any(axis=-1) | over_rows.any(axis=-1) | c.inside.any(axis=-1)
+        incompatible = ((command > upper) | (command < lower)).any(axis=-1)
         active_j = (command >= c.upper - tol) | (command <= c.lower + tol)
-        active_o = row_velocity >= c.row_limits - tol
+        if has_rows:
+            row_velocity = (c.rows @ command[..., None])[..., 0]
+            # a link already inside its obstacle breaks (5) whatever the command: reported as well
+            incompatible |= (row_velocity > c.row_limits + tol).any(axis=-1) | c.inside.any(axis=-1)
+            active_o = row_velocity >= c.row_limits - tol
+        else:
+            active_o = c.inside
         return FilterResult(
             command=command,
             lower=c.lower,
