@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.envs.reach import ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
@@ -65,3 +66,11 @@ class ClipFilter(CommandFilter):
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         lim = self.arm.limits
         return np.clip(self.arm.raw_command(action), lim.v_min, lim.v_max), {}
+
+
+def make_rcc_filter(arm: ArmReachEnv, options: dict[str, Any]) -> RccFilter:
+    """An :class:`~rcc_gym.control.RccFilter` for ``arm``'s limits and ``dt``; an unknown option is a clear error."""
+    try:
+        return RccFilter(arm.limits, arm.dt, **options)
+    except TypeError as exc:
+        raise InvalidConfigError(f"filter option: {exc}") from exc

@@ -54,10 +54,10 @@ import gymnasium as gym
 import numpy as np
 import qpsolvers
 
-from rcc_gym.control import BOX_TOLERANCE, Constraints, RccFilter
+from rcc_gym.control import BOX_TOLERANCE, Constraints
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.errors import InvalidConfigError
-from rcc_gym.wrappers.base import CommandFilter
+from rcc_gym.wrappers.base import CommandFilter, make_rcc_filter
 
 
 class QPFilter(CommandFilter):
@@ -90,25 +90,8 @@ class QPFilter(CommandFilter):
         solver: str = "daqp",
         regularization: float = 1e-6,
         solver_options: dict[str, Any] | None = None,
-        displaced: str = "centre",
-        law: str = "hierarchy",
-        h: float = 10.0,
-        damping: float = 1e-3,
-        ex_max: float = 1e3,
-        variant: str = "U+",
-        envelope: float = 0.01,
-        stop_test: str = "paper",
+        **rcc_options: Any,
     ) -> None:
-        rcc_options = dict(
-            displaced=displaced,
-            law=law,
-            h=h,
-            damping=damping,
-            ex_max=ex_max,
-            variant=variant,
-            envelope=envelope,
-            stop_test=stop_test,
-        )
         super().__init__(
             env, solver=solver, regularization=regularization, solver_options=solver_options, **rcc_options
         )
@@ -121,7 +104,7 @@ class QPFilter(CommandFilter):
         self.regularization = reg
         self.solver_options: dict[str, Any] = dict(solver_options or {})
         # Built for its constraints only (the same validation and options as SafetyFilter's).
-        self.filter = RccFilter(self.arm.limits, self.arm.dt, **rcc_options)  # type: ignore[arg-type]
+        self.filter = make_rcc_filter(self.arm, rcc_options)  # only its constraints() is used
         self.fallbacks = 0
         n = self.arm.n
         self._has_pairs = bool(len(self.arm.kinematics.pairs))

@@ -7,9 +7,8 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.wrappers.base import CommandFilter
+from rcc_gym.wrappers.base import CommandFilter, make_rcc_filter
 
 
 class SafetyFilter(CommandFilter):
@@ -32,35 +31,10 @@ class SafetyFilter(CommandFilter):
 
     name = "rcc"
 
-    def __init__(
-        self,
-        env: gym.Env,
-        *,
-        scheme: str = "displaced",
-        displaced: str = "centre",
-        law: str = "hierarchy",
-        h: float = 10.0,
-        damping: float = 1e-3,
-        ex_max: float = 1e3,
-        variant: str = "U+",
-        position_form: str | None = None,
-        envelope: float = 0.01,
-        stop_test: str = "paper",
-    ) -> None:
-        options = dict(
-            scheme=scheme,
-            displaced=displaced,
-            law=law,
-            h=h,
-            damping=damping,
-            ex_max=ex_max,
-            variant=variant,
-            position_form=position_form,
-            envelope=envelope,
-            stop_test=stop_test,
-        )
+    def __init__(self, env: gym.Env, **options: Any) -> None:
+        # The options and their defaults are RccFilter's, written once there.
         super().__init__(env, **options)
-        self.filter = RccFilter(self.arm.limits, self.arm.dt, **options)  # type: ignore[arg-type]
+        self.filter = make_rcc_filter(self.arm, options)
         self.fallbacks = 0
 
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
