@@ -27,3 +27,28 @@ def test_fifteen_line_example_runs():
     exec(compile(code, "README.md", "exec"), namespace)  # noqa: S102 - our own README
     assert namespace["cost"] == 0.0
     assert 0.0 <= namespace["closest"] < 1.0
+
+
+def test_defaults_quoted_in_the_readme_match_the_code():
+    import inspect
+
+    import gymnasium as gym
+
+    import rcc_gym  # noqa: F401
+    from rcc_gym.control import RccFilter
+    from rcc_gym.envs.reach import ArmReachEnv
+    from rcc_gym.envs.registration import MAX_EPISODE_STEPS, PAPER_FILTER_OPTIONS
+    from rcc_gym.robots.specs import ARM_3R, ARM_7R, ARM_7R_WALL
+
+    env_defaults = inspect.signature(ArmReachEnv).parameters
+    filter_defaults = inspect.signature(RccFilter).parameters
+    assert "0.5 m/s for the 3R, 1 m/s for the 7R" in README
+    assert (ARM_3R.ee_speed, ARM_7R.ee_speed, ARM_7R_WALL.ee_speed) == (0.5, 1.0, 1.0)
+    assert "`success_radius` (2 cm)" in README and env_defaults["success_radius"].default == 0.02
+    assert "300 steps per episode" in README and MAX_EPISODE_STEPS == 300
+    assert "`dt = 0.01 s`" in README and env_defaults["dt"].default == 0.01
+    assert "`h = 10 m/s`" in README and filter_defaults["h"].default == 10.0
+    wall = PAPER_FILTER_OPTIONS["7r_wall"]
+    assert "`ex_max = 10³`, envelope 1 cm" in README and wall["ex_max"] == 1e3 and wall["envelope"] == 0.01
+    assert wall["stop_test"] == "bound" and "provable stop bound" in README
+    assert gym.spec("RCC-7R-Wall-v0").max_episode_steps == MAX_EPISODE_STEPS
