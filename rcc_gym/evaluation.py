@@ -15,6 +15,7 @@ import gymnasium as gym
 import numpy as np
 
 from rcc_gym.agents import PaperOperator, make_agent
+from rcc_gym.control import JointLimits
 from rcc_gym.envs.reach import COST_KINDS, ArmReachEnv
 from rcc_gym.wrappers.base import CommandFilter
 
@@ -45,6 +46,12 @@ class EpisodeRecord:
     def save(self, path: str | Path) -> None:
         """Save as ``.npz`` (read back by :meth:`load` and ``rcc-gym plot``)."""
         np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)})
+
+    @classmethod
+    def with_limits(cls, limits: JointLimits, dt: float, **arrays: np.ndarray) -> EpisodeRecord:
+        """A record of the per-step ``arrays`` of an arm with these ``limits`` and period ``dt`` [s]."""
+        bounds = {name: getattr(limits, name) for name in ("q_min", "q_max", "v_min", "v_max", "a_min", "a_max")}
+        return cls(**arrays, **bounds, dt=dt)
 
     @classmethod
     def load(cls, path: str | Path) -> EpisodeRecord:
@@ -87,18 +94,7 @@ def run_episode(
         rows["braking"].append(info.get("filter_braking", 0))
         rows["fallback"].append(info.get("filter_fallback", False))
         rows["success"].append(info["is_success"])
-    lim = arm.limits
-    arrays = {k: np.array(v) for k, v in rows.items()}
-    return EpisodeRecord(
-        **arrays,
-        q_min=lim.q_min,
-        q_max=lim.q_max,
-        v_min=lim.v_min,
-        v_max=lim.v_max,
-        a_min=lim.a_min,
-        a_max=lim.a_max,
-        dt=arm.dt,
-    )
+    return EpisodeRecord.with_limits(arm.limits, arm.dt, **{k: np.array(v) for k, v in rows.items()})
 
 
 def filter_timer(env: gym.Env) -> CommandFilter | None:

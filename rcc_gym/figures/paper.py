@@ -79,8 +79,10 @@ def make_fig10(out: str | Path, steps: int = 300) -> dict[str, Any]:
 
 
 def _record_from_log(log: ScenarioLog) -> EpisodeRecord:
-    steps, lim = len(log.v), log.limits
-    return EpisodeRecord(
+    steps = len(log.v)
+    return EpisodeRecord.with_limits(
+        log.limits,
+        log.dt,
         q=log.q[1:],
         v=log.v,
         a=log.a,
@@ -92,13 +94,6 @@ def _record_from_log(log: ScenarioLog) -> EpisodeRecord:
         braking=np.zeros(steps),
         fallback=log.fallback,
         success=np.zeros(steps, dtype=bool),
-        q_min=lim.q_min,
-        q_max=lim.q_max,
-        v_min=lim.v_min,
-        v_max=lim.v_max,
-        a_min=lim.a_min,
-        a_max=lim.a_max,
-        dt=log.dt,
     )
 
 
