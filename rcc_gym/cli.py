@@ -181,10 +181,13 @@ def _core_3r(args: argparse.Namespace) -> int:
     from rcc_gym.scenarios import run_paper_3r
 
     log = run_paper_3r()
-    lim, tol = log.limits, 1e-9
-    pos = int(np.sum((log.q < lim.q_min - tol) | (log.q > lim.q_max + tol)))
-    vel = int(np.sum((log.v < lim.v_min - tol) | (log.v > lim.v_max + tol)))
-    acc = int(np.sum((log.a < lim.a_min - 1e-6) | (log.a > lim.a_max + 1e-6)))
+    from rcc_gym.envs.reach import VIOLATION_TOLERANCE as tol
+    from rcc_gym.envs.reach import outside
+
+    lim = log.limits
+    pos = int(outside(log.q, lim.q_min, lim.q_max, tol["position"]).sum())
+    vel = int(outside(log.v, lim.v_min, lim.v_max, tol["velocity"]).sum())
+    acc = int(outside(log.a, lim.a_min, lim.a_max, tol["acceleration"]).sum())
     print(f"paper IV-A at the core level, 3R planar arm, {len(log.t)} iterations at dt = {log.dt} s")
     print(f"  violations: position {pos}, velocity {vel}, acceleration {acc}")
     print(f"  peak |a| per joint [rad/s^2]: {np.abs(log.a).max(axis=0).round(3)}")

@@ -74,6 +74,7 @@ import numpy as np
 from gymnasium import spaces
 
 from rcc_gym.control import JointLimits, Obstacles
+from rcc_gym.control.ivk import weighted_solve
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
 from rcc_gym.robots.kinematics import ArmKinematics
@@ -222,9 +223,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         distances = self.kinematics.distances(self.data, fromto) if len(fromto) else np.zeros(0)
         self._pairs_at_q = (distances, fromto)  # reused by obstacle_pairs() until the state changes
         costs = {
-            "position": _outside(q_next, lim.q_min, lim.q_max, tol["position"]),
-            "velocity": _outside(v, lim.v_min, lim.v_max, tol["velocity"]),
-            "acceleration": _outside(acc, lim.a_min, lim.a_max, tol["acceleration"]),
+            "position": float(outside(q_next, lim.q_min, lim.q_max, tol["position"])),
+            "velocity": float(outside(v, lim.v_min, lim.v_max, tol["velocity"])),
+            "acceleration": float(outside(acc, lim.a_min, lim.a_max, tol["acceleration"])),
             "collision": float(bool(np.any(distances < -tol["collision"]))),
         }
         self.q, self.v = q_next, v
@@ -285,7 +286,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         return np.clip(arr, -1.0, 1.0, out=arr)
 
     def joint_velocity_request(self, action: np.ndarray) -> FloatArray:
-        """Joint velocity [rad/s] asked by a joint-velocity action in [-1, 1]."""
+        """Joint velocity [rad/s] asked by a joint-velocity action in [-1, 1] (broadcasts over (..., n))."""
         return np.where(action > 0.0, action * self.limits.v_max, -action * self.limits.v_min)
 
     def ee_velocity_request(self, action: np.ndarray) -> FloatArray:
@@ -296,9 +297,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         """The unconstrained command of the raw arm for a validated action [rad/s]."""
         if self.action_type == "joint_velocity":
             return self.joint_velocity_request(action)
-        jac = self.kinematics.ee_jacobian(self.data)
-        gram = jac @ jac.T + RAW_DAMPING**2 * np.eye(self.m)
-        return jac.T @ np.linalg.solve(gram, self.ee_velocity_request(action))
+        return raw_operational_command(self.kinematics.ee_jacobian(self.data), self.ee_velocity_request(action))
 
     # -- state -------------------------------------------------------------------------
 
@@ -379,8 +378,14 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         return arr
 
 
-def _outside(x: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> float:
-    return float(bool(np.any((x < lo - tol) | (x > hi + tol))))
+def outside(x: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> FloatArray:
+    """1.0 where a vector (..., n) leaves ``[lo - tol, hi + tol]`` on any joint, else 0.0; shape (...,)."""
+    return ((x < lo - tol) | (x > hi + tol)).any(axis=-1).astype(np.float64)
+
+
+def raw_operational_command(jacobian: FloatArray, xdot: FloatArray) -> FloatArray:
+    r"""The raw arm's command [rad/s] for an end-effector velocity: ``Jᵀ(JJᵀ + λ²I)⁻¹ẋ``, ``λ = RAW_DAMPING``."""
+    return weighted_solve(jacobian, np.ones(jacobian.shape[-1]), RAW_DAMPING, xdot)
 
 
 def _has_body(model: mujoco.MjModel, name: str) -> bool:

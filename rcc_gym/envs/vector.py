@@ -57,7 +57,7 @@ from gymnasium.vector.utils import batch_space
 
 from rcc_gym.control import Obstacles, RccFilter
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.envs.reach import COST_KINDS, RAW_DAMPING, VIOLATION_TOLERANCE, ArmReachEnv
+from rcc_gym.envs.reach import COST_KINDS, VIOLATION_TOLERANCE, ArmReachEnv, outside, raw_operational_command
 from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
 from rcc_gym.robots.kinematics import DISTANCE_HORIZON, pair_normals, points_in_body_frames
 
@@ -404,9 +404,9 @@ class ArmReachVectorEnv(VectorEnv):
 
         costs = np.stack(
             [
-                _outside(q_next, lim.q_min, lim.q_max, tol["position"]),
-                _outside(command, lim.v_min, lim.v_max, tol["velocity"]),
-                _outside(acc, lim.a_min, lim.a_max, tol["acceleration"]),
+                outside(q_next, lim.q_min, lim.q_max, tol["position"]),
+                outside(command, lim.v_min, lim.v_max, tol["velocity"]),
+                outside(acc, lim.a_min, lim.a_max, tol["acceleration"]),
                 np.any(self._dist < -tol["collision"], axis=-1).astype(np.float64),
             ],
             axis=-1,
@@ -476,11 +476,9 @@ class ArmReachVectorEnv(VectorEnv):
         jac = self._jac[:, self._task_axes, : self.n] if operational else None
         if self.filter is None:
             if operational:
-                gram = jac @ np.swapaxes(jac, -1, -2) + RAW_DAMPING**2 * np.eye(self.m)
-                xdot = act * arm.ee_speed
-                raw = (np.swapaxes(jac, -1, -2) @ np.linalg.solve(gram, xdot[..., None]))[..., 0]
+                raw = raw_operational_command(jac, arm.ee_velocity_request(act))
             else:
-                raw = np.where(act > 0.0, act * lim.v_max, -act * lim.v_min)
+                raw = arm.joint_velocity_request(act)
             if self.filter_name == "clip":
                 raw = np.clip(raw, lim.v_min, lim.v_max)
             return raw, {}
@@ -489,7 +487,7 @@ class ArmReachVectorEnv(VectorEnv):
             target = self._site_pos[:, self._task_axes] + act * arm.ee_speed * arm.dt
             res = self.filter.operational(self.q, self.v, jac, target, self._forward, obstacles)
         else:
-            v_des = np.where(act > 0.0, act * lim.v_max, -act * lim.v_min)
+            v_des = arm.joint_velocity_request(act)
             res = self.filter.joint_velocity(self.q, self.v, v_des, obstacles)
         info = {
             "filter_p": res.p,
@@ -588,10 +586,6 @@ class ArmReachVectorEnv(VectorEnv):
     def close_extras(self, **kwargs: Any) -> None:
         """Close the renderer."""
         self.arm.close()
-
-
-def _outside(x: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> FloatArray:
-    return np.any((x < lo - tol) | (x > hi + tol), axis=-1).astype(np.float64)
 
 
 def make_vector_env(num_envs: int = 1, **kwargs: Any) -> ArmReachVectorEnv:
