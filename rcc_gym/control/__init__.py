@@ -16,7 +16,7 @@ from rcc_gym.control.bounds import (
     velocity_bounds,
 )
 from rcc_gym.control.displaced import displaced_velocity
-from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter
+from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter, saturated_velocity
 from rcc_gym.control.ivk import normalised_weights, prioritized_ivk, weighted_pinv
 from rcc_gym.control.limits import JointLimits
 from rcc_gym.control.obstacles import (
@@ -52,6 +52,7 @@ __all__ = [
     "position_bounds_compatible",
     "position_bounds_intuitive",
     "prioritized_ivk",
+    "saturated_velocity",
     "scale_factor",
     "stop_travel_bound",
     "velocity_bounds",

@@ -256,7 +256,7 @@ class RccFilter:
         c = self.constraints(q, v_prev, obstacles)
         v_b0 = self._displaced_velocity(c)
         error = target - forward(q + v_b0 * self.dt)
-        xdot_b = self._saturated_velocity(error)  # (22)
+        xdot_b = saturated_velocity(error, self.h, self.dt)  # (22)
         tasks: list[Task] = [(jacobian, xdot_b)]
         if secondary is not None:
             j2, x2 = secondary
@@ -300,12 +300,6 @@ class RccFilter:
         if self.scheme == "algorithm1":
             return np.zeros(c.lower.shape)
         return displaced_velocity(c.lower, c.upper, c.v_dec, self.displaced)
-
-    def _saturated_velocity(self, error: FloatArray) -> FloatArray:
-        r"""(22) **[corrected]**: ``ẋ = e_b/‖e_b‖·min(h, ‖e_b‖/dt)`` [m/s]."""
-        norm = np.linalg.norm(error, axis=-1, keepdims=True)
-        speed = np.minimum(self.h, norm / self.dt)
-        return np.divide(error * speed, norm, out=np.zeros_like(error), where=norm > 0.0)
 
     @staticmethod
     def _rooms(c: Constraints, v_b0: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
@@ -444,6 +438,16 @@ class RccFilter:
             raise InvalidStateError(
                 f"q and v_prev must have the same shape (..., {self.n}); got {q.shape} and {v_prev.shape}"
             )
+
+
+def saturated_velocity(error: FloatArray, h: float, dt: float) -> FloatArray:
+    r"""Task velocity (22) **[corrected]** [m/s]: ``ẋ = e/‖e‖·min(h, ‖e‖/dt)`` for a task error ``e`` [m], (..., m).
+
+    The velocity that closes the error in one period, saturated at ``h``.
+    """
+    norm = np.linalg.norm(error, axis=-1, keepdims=True)
+    speed = np.minimum(h, norm / dt)
+    return np.divide(error * speed, norm, out=np.zeros_like(error), where=norm > 0.0)
 
 
 def _check_choice(name: str, value: object, allowed: tuple[str, ...]) -> None:

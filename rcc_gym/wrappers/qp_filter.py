@@ -54,7 +54,7 @@ import gymnasium as gym
 import numpy as np
 import qpsolvers
 
-from rcc_gym.control import BOX_TOLERANCE, Constraints
+from rcc_gym.control import BOX_TOLERANCE, Constraints, saturated_velocity
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers.base import CommandFilter, make_rcc_filter
@@ -128,7 +128,8 @@ class QPFilter(CommandFilter):
             np.negative(arm.joint_velocity_request(action), out=linear)
         else:
             jac = kin.ee_jacobian(arm.data)
-            xdot = self._saturated_velocity(arm.ee_velocity_request(action))
+            # (22) from q(k): the error of one period at the asked velocity
+            xdot = saturated_velocity(arm.ee_velocity_request(action) * arm.dt, self.filter.h, arm.dt)
             hessian = np.matmul(jac.T, jac, out=self._hessian)
             hessian.flat[:: arm.n + 1] += self.regularization
             np.matmul(xdot, jac, out=linear)
@@ -149,14 +150,6 @@ class QPFilter(CommandFilter):
         np.clip(v, lower, upper, out=v)
         incompatible = has_rows and bool(np.any(c.rows @ v > c.row_limits + BOX_TOLERANCE) or c.inside.any())
         return v, {"filter_fallback": False, "filter_incompatible": incompatible}
-
-    def _saturated_velocity(self, xdot_request: FloatArray) -> FloatArray:
-        r"""(22) from ``q(k)``: ``e = ẋ_request·dt``, ``ẋ = e/‖e‖·min(h, ‖e‖/dt)`` [m/s]."""
-        dt = self.arm.dt
-        norm = float(np.linalg.norm(xdot_request)) * dt
-        if norm == 0.0:
-            return np.zeros_like(xdot_request)
-        return xdot_request * (dt * min(self.filter.h, norm / dt) / norm)
 
     def _fallback(self, v: FloatArray, c: Constraints) -> tuple[FloatArray, dict[str, Any]]:
         """The fallback command ``v`` (``v_dec`` or its projection on the box), reported."""
