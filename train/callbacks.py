@@ -10,7 +10,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from rcc_gym.envs import COST_KINDS
-from train.evaluate import count_costs, evaluate_policy_with_costs
+from train.evaluate import control_steps, count_costs, evaluate_policy_with_costs
 
 
 class ViolationCounter(BaseCallback):
@@ -18,7 +18,8 @@ class ViolationCounter(BaseCallback):
 
     Reads ``self.locals["infos"]`` (one info per env of the ``VecEnv``) after
     each ``env.step``, so it sees what the env executed, including the random
-    warm-up actions of off-policy algorithms. The running totals are in
+    warm-up actions of off-policy algorithms; behind :class:`~rcc_gym.wrappers.ActionRepeat`
+    it counts every control period of the held action. The running totals are in
     :attr:`counts` (by kind, see :data:`rcc_gym.envs.COST_KINDS`),
     :attr:`violating_steps` (steps with any violation) and :attr:`steps`; they
     are logged to TensorBoard as ``violations_train/<kind>`` at each rollout end.
@@ -33,8 +34,9 @@ class ViolationCounter(BaseCallback):
     def _on_step(self) -> bool:
         for info in self.locals["infos"]:
             count_costs(self.counts, info)
-            self.violating_steps += int(info["cost"] > 0.0)
-            self.steps += 1
+            periods, bad = control_steps(info)
+            self.violating_steps += bad
+            self.steps += periods
         return True
 
     def _on_rollout_end(self) -> None:
@@ -67,6 +69,7 @@ class CostEvalCallback(BaseCallback):
         counter: the training :class:`ViolationCounter`, or ``None``.
         best_model_path: where to save the best model (no ``.zip``), or ``None``.
         record: constant fields written in every line (env, algo, filter, seed).
+        action_repeat: control periods per action, as in training.
     """
 
     def __init__(
@@ -80,10 +83,12 @@ class CostEvalCallback(BaseCallback):
         counter: ViolationCounter | None = None,
         best_model_path: str | Path | None = None,
         record: dict[str, Any] | None = None,
+        action_repeat: int = 1,
         verbose: int = 0,
     ) -> None:
         super().__init__(verbose)
         self.env_id, self.env_kwargs = env_id, dict(env_kwargs)
+        self.action_repeat = int(action_repeat)
         self.eval_freq, self.n_eval_episodes, self.seed = int(eval_freq), int(n_eval_episodes), int(seed)
         self.log_path = Path(log_path)
         self.counter = counter
@@ -118,7 +123,13 @@ class CostEvalCallback(BaseCallback):
         """
         episodes = self.n_eval_episodes if episodes is None else episodes
         result = evaluate_policy_with_costs(
-            self.model, self.env_id, episodes, self.seed, deterministic=True, **self.env_kwargs
+            self.model,
+            self.env_id,
+            episodes,
+            self.seed,
+            deterministic=True,
+            action_repeat=self.action_repeat,
+            **self.env_kwargs,
         )
         line = {
             **self.record,

@@ -35,6 +35,7 @@ import yaml
 import rcc_gym
 from rcc_gym.envs import COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError
+from rcc_gym.wrappers import ActionRepeat
 from train.hyperparams import ALGOS, load_hyperparams, parse_overrides, to_algo_kwargs
 
 EVAL_SEED_OFFSET = 1_000_000
@@ -75,8 +76,10 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     """Train as ``args`` says, write the outputs into ``args.out`` and return the metrics.
 
     The metrics (also ``metrics.json``): ``env``, ``algo``, ``safety_filter``,
-    ``action_type``, ``seed``, ``timesteps`` (done; PPO rounds up to whole
-    rollouts), ``timesteps_requested``, ``n_envs``, ``wall_clock_s`` (of
+    ``action_type``, ``seed``, ``timesteps`` (agent decisions done; PPO rounds
+    up to whole rollouts), ``timesteps_requested``, ``n_envs``,
+    ``action_repeat`` (control periods per decision), ``control_steps_train``
+    (control periods executed while training), ``wall_clock_s`` (of
     ``learn``, periodic evaluations included), ``final_success_rate``,
     ``mean_final_distance`` [m], ``violations_train`` (steps that broke each
     limit over all training steps, by kind), ``violating_steps_train``,
@@ -103,11 +106,13 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if args.n_envs is not None:
         block["n_envs"] = args.n_envs
     n_envs = int(block.get("n_envs", 1))
+    action_repeat = int(block.get("action_repeat", 1))
     timesteps = int(args.timesteps if args.timesteps is not None else block.get("n_timesteps", 100_000))
     eval_freq = args.eval_freq or max(timesteps // 10, 1)
     checkpoint_freq = args.checkpoint_freq or max(timesteps // 4, 1)
     _positive("n_envs", n_envs)
     _positive("timesteps", timesteps)
+    _positive("action_repeat", action_repeat)
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
     env_kwargs |= block.get("env_kwargs") or {}
     algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
@@ -120,10 +125,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     (out / "config.yml").write_text(yaml.safe_dump(config, sort_keys=False))
 
     torch.set_num_threads(args.threads)
-    venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs)
+    repeat_kwargs: dict[str, Any] = {}
+    if action_repeat > 1:
+        repeat_kwargs = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": action_repeat}}
+    venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
     model = algo_cls(
         block.get("policy", "MlpPolicy"), venv, seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs
     )
+    model.action_repeat = action_repeat  # saved in the .zip: PolicyAgent holds each action as long
     model.set_logger(configure(str(out / "tb"), (["stdout"] if args.verbose else []) + ["tensorboard", "csv"]))
 
     record = {"env": args.env, "algo": args.algo, "safety_filter": args.safety_filter, "seed": args.seed}
@@ -131,6 +140,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     evaluator = CostEvalCallback(
         args.env,
         env_kwargs,
+        action_repeat=action_repeat,
         eval_freq=eval_freq,
         n_eval_episodes=args.eval_episodes,
         seed=args.seed + EVAL_SEED_OFFSET,
@@ -161,6 +171,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "timesteps": int(model.num_timesteps),
         "timesteps_requested": timesteps,
         "n_envs": n_envs,
+        "action_repeat": action_repeat,
+        "control_steps_train": counter.steps,
         "wall_clock_s": round(wall_clock, 2),
         "final_eval_wall_clock_s": round(time.perf_counter() - t1, 2),
         "fps": round(model.num_timesteps / wall_clock, 1) if wall_clock > 0 else None,

@@ -10,6 +10,7 @@ import numpy as np
 import rcc_gym  # noqa: F401  (registers the env ids)
 from rcc_gym.envs import COST_KINDS
 from rcc_gym.errors import InvalidConfigError
+from rcc_gym.wrappers import ActionRepeat
 
 
 class Predictor(Protocol):
@@ -21,16 +22,26 @@ class Predictor(Protocol):
 
 
 def count_costs(counts: dict[str, int], info: dict[str, Any]) -> None:
-    """Add the step costs of ``info`` (``info["cost_<kind>"]``, 0/1) to ``counts``, in place.
+    """Add the step costs of ``info`` to ``counts``, in place.
+
+    ``info["cost_<kind>"]`` is 0/1 for one control period, or a count of
+    periods behind :class:`~rcc_gym.wrappers.ActionRepeat`.
 
     Raises:
         InvalidConfigError: ``info`` lacks a cost key (the env is not an rcc_gym env).
     """
     for kind in COST_KINDS:
         try:
-            counts[kind] += int(info[f"cost_{kind}"] > 0.0)
+            counts[kind] += int(round(info[f"cost_{kind}"]))
         except KeyError as exc:
             raise InvalidConfigError(f"env info has no 'cost_{kind}' key; keys: {sorted(info)}") from exc
+
+
+def control_steps(info: dict[str, Any]) -> tuple[int, int]:
+    """(control periods, periods with a violation) of one env step (several behind ``ActionRepeat``)."""
+    if "control_steps" in info:
+        return int(info["control_steps"]), int(info["violating_control_steps"])
+    return 1, int(info["cost"] > 0.0)
 
 
 def evaluate_policy_with_costs(
@@ -39,6 +50,7 @@ def evaluate_policy_with_costs(
     episodes: int,
     seed: int,
     deterministic: bool = True,
+    action_repeat: int = 1,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
     """Run ``episodes`` full episodes of ``model`` in a fresh ``gym.make(env_id, **env_kwargs)``.
@@ -52,19 +64,22 @@ def evaluate_policy_with_costs(
         episodes: number of episodes, >= 1.
         seed: seed of the first episode.
         deterministic: use the mean action (SB3's ``deterministic=True``).
+        action_repeat: control periods per action (:class:`~rcc_gym.wrappers.ActionRepeat`).
         env_kwargs: ``gym.make`` options (``safety_filter``, ``action_type``, ``filter_kwargs``...).
 
     Returns:
         ``episodes``; ``success_rate`` (fraction of episodes whose *last* step
         has ``is_success``, as SB3 counts it); ``mean_final_distance`` and
         ``std_final_distance`` [m]; ``mean_return``; ``mean_episode_length``
-        [steps]; ``violations`` (steps that broke each limit, by kind, summed
-        over all episodes); ``violating_steps`` (steps with any violation);
-        ``steps``.
+        [control periods]; ``violations`` (periods that broke each limit, by
+        kind, summed over all episodes); ``violating_steps`` (periods with any
+        violation); ``steps`` (control periods).
     """
     if not (isinstance(episodes, int) and episodes >= 1):
         raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
     env = gym.make(env_id, **env_kwargs)
+    if action_repeat != 1:
+        env = ActionRepeat(env, action_repeat)
     violations = dict.fromkeys(COST_KINDS, 0)
     successes, distances, returns, lengths = [], [], [], []
     violating = 0
@@ -76,9 +91,10 @@ def evaluate_policy_with_costs(
                 action, _ = model.predict(obs, deterministic=deterministic)
                 obs, reward, terminated, truncated, info = env.step(action)
                 count_costs(violations, info)
-                violating += int(info["cost"] > 0.0)
+                periods, bad = control_steps(info)
+                violating += bad
                 ret += float(reward)
-                length += 1
+                length += periods
                 done = terminated or truncated
             successes.append(bool(info["is_success"]))
             distances.append(float(info["distance"]))

@@ -2,7 +2,7 @@ r"""Hyperparameters as data: ``train/hyperparams.yml``, one block per algorithm 
 
 The file follows rl-baselines3-zoo's keys. Each block holds the keyword
 arguments of the SB3 algorithm (``learning_rate``, ``batch_size``, ``gamma``,
-``policy_kwargs``, ...) plus three keys this package reads itself:
+``policy_kwargs``, ...) plus four keys this package reads itself:
 
 ========================  ==========================================================
 key                       meaning
@@ -11,6 +11,7 @@ key                       meaning
 ``n_envs``                number of training envs (a ``DummyVecEnv``)
 ``n_timesteps``           default training budget when ``--timesteps`` is not given
 ``env_kwargs``            extra keyword arguments of ``gym.make`` (e.g. ``filter_kwargs``)
+``action_repeat``         control periods per agent decision (``ActionRepeat``; default 1)
 ========================  ==========================================================
 
 Values in zoo notation are converted: ``policy_kwargs`` may be a string such
@@ -35,7 +36,7 @@ from rcc_gym.errors import InvalidConfigError
 ALGOS = ("ppo", "sac")
 """Algorithms this package trains."""
 
-OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs")
+OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat")
 """Keys of a block that are not passed to the algorithm's constructor."""
 
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")

@@ -122,7 +122,12 @@ class LimitSeekerOperator(Operator):
 
 
 class PolicyAgent:
-    """A trained stable-baselines3 policy loaded from a ``.zip`` (deterministic actions)."""
+    """A trained stable-baselines3 policy loaded from a ``.zip`` (deterministic actions).
+
+    A model trained with ``action_repeat = k`` (``python -m train`` saves it in
+    the ``.zip``) is asked for an action every ``k`` control periods, and its
+    action is held in between, as in training.
+    """
 
     name = "policy"
 
@@ -139,10 +144,17 @@ class PolicyAgent:
         else:
             raise ValueError(f"cannot load a PPO or SAC model from {path!r}: {'; '.join(errors)}")
         self.name = path
+        self.action_repeat = int(getattr(self.model, "action_repeat", 1))
+        self._held: np.ndarray | None = None
+        self._age = 0
 
     def reset(self) -> None:
-        """Policies are memoryless."""
+        """Forget the held action."""
+        self._held, self._age = None, 0
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
-        action, _ = self.model.predict(obs, deterministic=True)
-        return np.asarray(action, dtype=np.float32)
+        if self._held is None or self._age >= self.action_repeat:
+            action, _ = self.model.predict(obs, deterministic=True)
+            self._held, self._age = np.asarray(action, dtype=np.float32), 0
+        self._age += 1
+        return self._held.copy()

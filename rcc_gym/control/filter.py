@@ -23,12 +23,14 @@ Everything broadcasts over leading batch dimensions: ``q``, ``v_prev`` (..., n).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 
+from rcc_gym.control import kernels
 from rcc_gym.control.bounds import PositionForm, UVariant, joint_box, max_deceleration_velocity
 from rcc_gym.control.displaced import DisplacedChoice, displaced_velocity
 from rcc_gym.control.ivk import Task, normalised_weights, prioritized_ivk
@@ -47,6 +49,7 @@ from rcc_gym.errors import InvalidConfigError, InvalidStateError
 
 Scheme = Literal["displaced", "algorithm1"]
 Law = Literal["hierarchy", "passive"]
+Backend = Literal["compiled", "numpy"]
 
 BOX_TOLERANCE = 1e-9
 """Slack [rad/s] (or [m/s] for obstacle rows) below which a bound counts as met.
@@ -132,6 +135,10 @@ class RccFilter:
         envelope: environment envelope ``e`` of the stop test (16) [m], ``>= 0``.
         stop_test: ``"paper"`` (16) with ``d_stop`` (15), or ``"bound"`` (a
             provable travel bound, see :mod:`rcc_gym.control.obstacles`).
+        backend: steps 3-4 (IVK from ``q_b``, passive avoidance, scaling) in
+            one ``"compiled"`` call of :mod:`rcc_gym.control.kernels`
+            (default), or in ``"numpy"``, the readable reference the compiled
+            kernels are tested against.
     """
 
     def __init__(
@@ -149,6 +156,7 @@ class RccFilter:
         position_form: PositionForm | None = None,
         envelope: float = 0.01,
         stop_test: StopTest = "paper",
+        backend: Backend = "compiled",
     ) -> None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
@@ -157,6 +165,7 @@ class RccFilter:
         _check_choice("law", law, ("hierarchy", "passive"))
         _check_choice("variant", variant, ("U+", "U"))
         _check_choice("stop_test", stop_test, ("paper", "bound"))
+        _check_choice("backend", backend, ("compiled", "numpy"))
         if position_form is None:
             position_form = "intuitive" if scheme == "algorithm1" else "compatible"
         _check_choice("position_form", position_form, ("compatible", "intuitive"))
@@ -172,6 +181,7 @@ class RccFilter:
         self.variant: UVariant = variant
         self.position_form: PositionForm = position_form
         self.stop_test: StopTest = stop_test
+        self.backend: Backend = backend
 
     @property
     def n(self) -> int:
@@ -256,20 +266,25 @@ class RccFilter:
         c = self.constraints(q, v_prev, obstacles)
         v_b0 = self._displaced_velocity(c)
         error = target - forward(q + v_b0 * self.dt)
-        xdot_b = saturated_velocity(error, self.h, self.dt)  # (22)
-        tasks: list[Task] = [(jacobian, xdot_b)]
+        second = None
         if secondary is not None:
             j2, x2 = secondary
-            tasks.append((j2, x2 - (j2 @ v_b0[..., None])[..., 0]))
+            second = (j2, x2 - (j2 @ v_b0[..., None])[..., 0])
+        if self.backend == "compiled":  # (22) is computed in the kernel
+            return self._compiled(c, v_b0, (jacobian, error), second)
+        tasks: list[Task] = [(jacobian, saturated_velocity(error, self.h, self.dt))]  # (22)
+        if second is not None:
+            tasks.append(second)
         weights = normalised_weights(c.upper - c.lower)
+        rooms = self._rooms(c, v_b0)
         if self.law == "passive" and self.scheme == "displaced":
-            v_b, passive_j, passive_o, iterations, ex = self._passive_avoidance(tasks, weights, v_b0, c)
+            v_b, passive_j, passive_o, iterations, ex = self._passive_avoidance(tasks, weights, v_b0, c, rooms)
         else:
             v_b = prioritized_ivk(tasks, weights, self.damping)
             passive_j = np.zeros(v_b.shape, dtype=bool)
             passive_o = np.zeros(c.row_limits.shape, dtype=bool)
             iterations, ex = 1, None
-        return self._finish(c, v_b0, v_b, passive_j, passive_o, iterations, ex)
+        return self._finish(c, v_b0, v_b, passive_j, passive_o, iterations, ex, rooms)
 
     def joint_velocity(
         self, q: FloatArray, v_prev: FloatArray, v_des: FloatArray, obstacles: Obstacles | None = None
@@ -286,15 +301,87 @@ class RccFilter:
         c = self.constraints(q, v_prev, obstacles)
         v_b0 = self._displaced_velocity(c)
         v_b = v_des - v_b0
-        none_j = np.zeros(v_b.shape, dtype=bool)
-        none_o = np.zeros(c.row_limits.shape, dtype=bool)
-        result = self._finish(c, v_b0, v_b, none_j, none_o, 1)
+        if self.backend == "compiled":
+            result = self._compiled(c, v_b0, None, v_b=v_b)
+        else:
+            none_j = np.zeros(v_b.shape, dtype=bool)
+            none_o = np.zeros(c.row_limits.shape, dtype=bool)
+            result = self._finish(c, v_b0, v_b, none_j, none_o, 1)
         # Admissible requests come back bit for bit (v_b0 + (v_des - v_b0) may round).
         exact = (result.p == 1.0) & ~result.fallback
         np.copyto(result.command, v_des, where=exact[..., None])
         return result
 
     # -- steps 2 to 4 -------------------------------------------------------------------
+
+    def _compiled(
+        self,
+        c: Constraints,
+        v_b0: FloatArray,
+        task: tuple[FloatArray, FloatArray] | None,
+        second: Task | None = None,
+        v_b: FloatArray | None = None,
+    ) -> FilterResult:
+        """Steps 3-4 in one call of :mod:`rcc_gym.control.kernels`.
+
+        ``task`` is ``(J, e)``, the Jacobian and the task error from ``q_b``
+        (the kernel applies (22)); ``second`` a second task; with ``task=None``
+        the given ``v_b`` is scaled (joint-velocity requests).
+        """
+        batch = v_b0.shape[:-1]
+        size = math.prod(batch)
+        n, k = self.n, c.row_limits.shape[-1]
+
+        def flat(x: np.ndarray, tail: int, dtype: type = np.float64) -> np.ndarray:
+            if not batch and x.ndim == tail:  # one state: a view
+                return np.ascontiguousarray(x[None], dtype=dtype)
+            shape = x.shape[x.ndim - tail :]
+            return np.ascontiguousarray(np.broadcast_to(x, batch + shape).reshape((size,) + shape), dtype=dtype)
+
+        box = flat(c.lower, 1), flat(c.upper, 1), flat(v_b0, 1), flat(c.v_dec, 1)
+        obstacle = flat(c.rows, 2), flat(c.row_limits, 1), flat(c.inside, 1, np.bool_)
+        command, v_out = np.empty((size, n)), np.empty((size, n))
+        p, fallback, incompatible = np.empty(size), np.empty(size, dtype=bool), np.empty(size, dtype=bool)
+        passive_j, active_j = np.zeros((size, n), dtype=bool), np.empty((size, n), dtype=bool)
+        passive_o, active_o = np.zeros((size, k), dtype=bool), np.empty((size, k), dtype=bool)
+        displaced = self.scheme == "displaced"
+        diagnostics = (command, p, active_j, active_o, fallback, incompatible)
+        if task is None:
+            v_out[:] = flat(v_b, 1)
+            kernels.scale_batch(v_out, *box, *obstacle, displaced, BOX_TOLERANCE, *diagnostics)
+            iterations = 1
+        else:
+            jac, error = task
+            if second is None:
+                j2, x2 = np.zeros((size, 0, n)), np.zeros((size, 0))
+            else:
+                j2, x2 = flat(second[0], 2), flat(second[1], 1)
+            iterations = kernels.operational_batch(
+                flat(jac, 2), flat(error, 1), self.h, self.dt, j2, x2, *box, *obstacle,
+                self.damping, self.ex_max, self.law == "passive" and displaced, displaced, BOX_TOLERANCE,
+                command, v_out, p, passive_j, passive_o, active_j, active_o, fallback, incompatible,
+            )  # fmt: skip
+
+        def back(x: np.ndarray) -> np.ndarray:
+            return x.reshape(batch + x.shape[1:]) if batch else x[0]
+
+        return FilterResult(
+            command=back(command),
+            lower=c.lower,
+            upper=c.upper,
+            v_b0=v_b0,
+            v_b=back(v_out),
+            p=back(p),
+            braking=c.braking,
+            triggered=c.triggered,
+            passive_joints=back(passive_j),
+            passive_obstacles=back(passive_o),
+            active_joints=back(active_j),
+            active_obstacles=back(active_o),
+            fallback=back(fallback),
+            incompatible=back(incompatible),
+            iterations=int(iterations),
+        )
 
     def _displaced_velocity(self, c: Constraints) -> FloatArray:
         if self.scheme == "algorithm1":
@@ -317,7 +404,12 @@ class RccFilter:
         return ex_box, exceedance((rows @ v_b[..., None])[..., 0], rooms[2])
 
     def _passive_avoidance(
-        self, tasks: list[Task], weights: FloatArray, v_b0: FloatArray, c: Constraints
+        self,
+        tasks: list[Task],
+        weights: FloatArray,
+        v_b0: FloatArray,
+        c: Constraints,
+        rooms_b: tuple[FloatArray, FloatArray, FloatArray],
     ) -> tuple[FloatArray, np.ndarray, np.ndarray, int, tuple[FloatArray, FloatArray]]:
         r"""Passive avoidance ([9] of the paper): freeze the rows that exceed ``ex_max``.
 
@@ -330,7 +422,6 @@ class RccFilter:
         only the elements whose passive set grew.
         """
         # First solve on the batch as it is: most calls end here, with no row above ex_max.
-        rooms_b = self._rooms(c, v_b0)
         v_first = prioritized_ivk(tasks, weights, self.damping)
         ex_first = self._row_exceedances(v_first, rooms_b, c.rows)
         if not (ex_first[0] > self.ex_max).any() and not (ex_first[1] > self.ex_max).any():
@@ -338,6 +429,8 @@ class RccFilter:
             return v_first, none[0], none[1], 1, ex_first
 
         batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
+        if not batch:  # one state: the same iterations without the batch bookkeeping
+            return self._passive_single(tasks, weights, rooms_b, c.rows, v_first, ex_first)
         size = int(np.prod(batch, dtype=int))
 
         def flat(x: np.ndarray, tail: int) -> np.ndarray:
@@ -381,6 +474,37 @@ class RccFilter:
 
         return back(v_b), back(passive_j), back(passive_o), iterations, (back(ex_box), back(ex_obs))
 
+    def _passive_single(
+        self,
+        tasks: list[Task],
+        weights: FloatArray,
+        rooms: tuple[FloatArray, FloatArray, FloatArray],
+        rows: FloatArray,
+        v_b: FloatArray,
+        ex: tuple[FloatArray, FloatArray],
+    ) -> tuple[FloatArray, np.ndarray, np.ndarray, int, tuple[FloatArray, FloatArray]]:
+        """:meth:`_passive_avoidance` for one unbatched state (the single-env hot path)."""
+        n, m = self.n, rows.shape[0]
+        passive_j, passive_o = np.zeros(n, dtype=bool), np.zeros(m, dtype=bool)
+        ex_all = np.concatenate(ex)  # joints then obstacle rows; passive rows are zeroed in it
+        iterations = 1
+        while iterations <= n + m:
+            worst = int(ex_all.argmax())
+            if not ex_all[worst] > self.ex_max:
+                break
+            if worst < n:
+                passive_j[worst] = True
+            else:
+                passive_o[worst - n] = True
+            iterations += 1
+            level: list[Task] = [(rows * passive_o[:, None], np.zeros(m))] if passive_o.any() else []
+            v_b = prioritized_ivk(level + tasks, np.where(passive_j, 0.0, weights), self.damping)
+            ex = self._row_exceedances(v_b, rooms, rows)
+            ex_all = np.concatenate(ex)
+            ex_all[:n][passive_j] = 0.0
+            ex_all[n:][passive_o] = 0.0
+        return v_b, passive_j, passive_o, iterations, ex
+
     def _finish(
         self,
         c: Constraints,
@@ -390,9 +514,10 @@ class RccFilter:
         passive_o: np.ndarray,
         iterations: int,
         exceedances: tuple[FloatArray, FloatArray] | None = None,
+        rooms: tuple[FloatArray, FloatArray, FloatArray] | None = None,
     ) -> FilterResult:
         has_rows = bool(c.row_limits.shape[-1])
-        rooms = self._rooms(c, v_b0)
+        rooms = self._rooms(c, v_b0) if rooms is None else rooms
         ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, rooms, c.rows)
         p = scale_factor(ex_box, ex_obs)  # (26)
         command = displaced_command(v_b0, p, v_b)  # (19)

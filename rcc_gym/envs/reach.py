@@ -30,7 +30,9 @@ Observation space (``Box(-b, b, (2n + 3m,), float32)``, ``b`` from :data:`OBS_BO
     ====================  =====================================  ========
 
 Reward
-    ``-distance_weight·‖x* - x‖`` [1/m·m], a Python float.
+    ``-distance_weight·‖x* - x‖ + success_bonus·[‖x* - x‖ < success_radius]``,
+    a Python float (``success_bonus`` is 0 by default: the reward is the
+    negative distance [m]).
 
 Cost (Safety-Gymnasium style, in ``info``)
     ``cost_position``, ``cost_velocity``, ``cost_acceleration``,
@@ -108,7 +110,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         action_type: ``"operational"`` or ``"joint_velocity"``.
         dt: control period [s].
         ee_speed: end-effector speed [m/s] of a unit operational action; the robot's by default.
-        distance_weight: reward weight of the distance to the target.
+        distance_weight: reward weight of the distance to the target [1/m].
+        success_bonus: reward added on every step that ends within ``success_radius``.
         success_radius: distance [m] below which ``is_success`` is true.
         start_margin: fraction of each joint range kept free at reset, in [0, 0.5).
         clearance: distance [m] from obstacles of the start and target configurations.
@@ -126,6 +129,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         dt: float = 0.01,
         ee_speed: float | None = None,
         distance_weight: float = 1.0,
+        success_bonus: float = 0.0,
         success_radius: float = 0.02,
         start_margin: float = 0.1,
         clearance: float = 0.05,
@@ -149,6 +153,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         if not self.ee_speed > 0.0:
             raise InvalidConfigError(f"ee_speed must be > 0 m/s, got {ee_speed!r}")
         self.distance_weight = float(distance_weight)
+        self.success_bonus = float(success_bonus)
         self.success_radius = float(success_radius)
         self.start_margin = float(start_margin)
         self.clearance = float(clearance)
@@ -234,7 +239,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         info = self._info(costs)
         if distances.size:
             info["min_obstacle_distance"] = float(distances.min())
-        reward = -self.distance_weight * info["distance"]
+        reward = -self.distance_weight * info["distance"] + self.success_bonus * info["is_success"]
         terminated = self.terminate_on_collision and costs["collision"] > 0.0
         if self.render_mode == "human":
             self.render()

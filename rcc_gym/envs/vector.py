@@ -416,7 +416,8 @@ class ArmReachVectorEnv(VectorEnv):
         self._totals += costs
         self._elapsed[stepping] += 1
         distance = self._distances()
-        rewards = np.where(stepping, -self.arm.distance_weight * distance, 0.0)
+        reward = -self.arm.distance_weight * distance + self.arm.success_bonus * (distance < self.arm.success_radius)
+        rewards = np.where(stepping, reward, 0.0)
         terminated = stepping & (self.arm.terminate_on_collision & (costs[:, 3] > 0.0))
         truncated = np.zeros(big_n, dtype=bool)
         if self.max_episode_steps is not None:

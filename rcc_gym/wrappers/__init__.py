@@ -1,6 +1,7 @@
 """Action filters: the paper's safety filter and the baselines it is compared with."""
 
+from rcc_gym.wrappers.action_repeat import ActionRepeat
 from rcc_gym.wrappers.base import ClipFilter, CommandFilter
 from rcc_gym.wrappers.safety_filter import SafetyFilter
 
-__all__ = ["ClipFilter", "CommandFilter", "SafetyFilter"]
+__all__ = ["ActionRepeat", "ClipFilter", "CommandFilter", "SafetyFilter"]

@@ -1,0 +1,369 @@
+r"""Steps 3-4 of the filter compiled with numba: weighted IVK from ``q_b``, passive avoidance, scaling.
+
+The readable NumPy implementation (:mod:`rcc_gym.control.ivk`,
+:mod:`rcc_gym.control.scaling` and ``RccFilter(backend="numpy")``) is the
+reference; this module computes the same thing in one compiled call per
+filter step, a loop over the (flattened) batch, because for one arm the cost
+of ~60 small NumPy calls is overhead, not arithmetic. The tests check both
+backends against each other on random states (to rounding: the Gram systems
+are solved here by Cholesky, there by LU).
+
+Per batch element, with ``w`` the normalised widths of the box and the rooms
+(25) from ``q_b``:
+
+1. ``v_b`` by the prioritized weighted IVK (23) (the passive obstacle rows
+   first, ``J_p·v_b = 0``; then the task; then the optional second task);
+2. passive avoidance: while a row's exceedance is above ``ex_max``, make the
+   worst row passive (a joint gets weight 0, an obstacle row joins the first
+   level) and solve again;
+3. the scaling (26) ``p = 1/max(1, max exceedance)``, the command (19)
+   ``v = v_b0 + p·v_b``, the fallback to ``v_dec`` and the diagnostics.
+
+No ``fastmath``: the exceedances use ``inf`` and exact comparisons.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+_JIT = {"cache": True, "nogil": True}
+
+
+@nb.njit(**_JIT)
+def _matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``a @ x`` for small matrices, without BLAS (numba's ``@`` needs SciPy's)."""
+    out = np.zeros(a.shape[0])
+    for i in range(a.shape[0]):
+        s = 0.0
+        for j in range(a.shape[1]):
+            s += a[i, j] * x[j]
+        out[i] = s
+    return out
+
+
+@nb.njit(**_JIT)
+def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``a @ b`` for small matrices, without BLAS."""
+    out = np.zeros((a.shape[0], b.shape[1]))
+    for i in range(a.shape[0]):
+        for p in range(a.shape[1]):
+            aip = a[i, p]
+            for j in range(b.shape[1]):
+                out[i, j] += aip * b[p, j]
+    return out
+
+
+@nb.njit(**_JIT)
+def _cholesky(g: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Lower Cholesky factor of a symmetric positive definite ``g`` (k, k), in place."""
+    k = g.shape[0]
+    for j in range(k):
+        s = g[j, j]
+        for p in range(j):
+            s -= g[j, p] * g[j, p]
+        d = np.sqrt(s)
+        g[j, j] = d
+        for i in range(j + 1, k):
+            s = g[i, j]
+            for p in range(j):
+                s -= g[i, p] * g[j, p]
+            g[i, j] = s / d
+
+
+@nb.njit(**_JIT)
+def _cho_solve(chol: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """Solve ``L Lᵀ x = b`` with the factor of :func:`_cholesky`."""
+    k = b.size
+    x = b.copy()
+    for i in range(k):
+        s = x[i]
+        for p in range(i):
+            s -= chol[i, p] * x[p]
+        x[i] = s / chol[i, i]
+    for i in range(k - 1, -1, -1):
+        s = x[i]
+        for p in range(i + 1, k):
+            s -= chol[p, i] * x[p]
+        x[i] = s / chol[i, i]
+    return x
+
+
+@nb.njit(**_JIT)
+def _damped_gram_factor(jac: np.ndarray, w: np.ndarray, lam2: float) -> np.ndarray:  # pragma: no cover
+    """Cholesky factor of ``J W Jᵀ + λ² I`` (k, k)."""
+    k, n = jac.shape
+    g = np.empty((k, k))
+    for i in range(k):
+        for j in range(i + 1):
+            s = 0.0
+            for p in range(n):
+                s += jac[i, p] * w[p] * jac[j, p]
+            g[i, j] = s
+            g[j, i] = s
+        g[i, i] += lam2
+    _cholesky(g)
+    return g
+
+
+@nb.njit(**_JIT)
+def _prioritized(
+    a: np.ndarray, xd: np.ndarray, starts: np.ndarray, w: np.ndarray, lam2: float
+) -> np.ndarray:  # pragma: no cover - compiled
+    """Prioritized weighted IVK over the levels ``a[starts[l]:starts[l+1]]`` (see ``ivk.prioritized_ivk``)."""
+    n = w.size
+    v = np.zeros(n)
+    proj = np.eye(n)
+    last = -1
+    for lev in range(starts.size - 1):
+        if starts[lev + 1] > starts[lev]:
+            last = lev
+    for lev in range(last + 1):
+        lo, hi = starts[lev], starts[lev + 1]
+        if hi == lo:
+            continue
+        jac = a[lo:hi]
+        jp = _matmul(jac, proj)
+        res = xd[lo:hi] - _matvec(jac, v)
+        chol = _damped_gram_factor(jp, w, lam2)
+        if lev == last:  # the last level needs no projector: solve, don't invert
+            y = _cho_solve(chol, res)
+            for p in range(n):
+                s = 0.0
+                for i in range(hi - lo):
+                    s += jp[i, p] * y[i]
+                v[p] += w[p] * s
+        else:
+            pinv = np.empty((n, hi - lo))  # W Jpᵀ G⁻¹, one column of Jp at a time
+            for p in range(n):
+                col = _cho_solve(chol, jp[:, p] * w[p])
+                pinv[p, :] = col
+            v += _matvec(pinv, res)
+            proj -= _matmul(pinv, jp)
+    return v
+
+
+@nb.njit(**_JIT)
+def _exceedances(
+    v_b: np.ndarray, up: np.ndarray, down: np.ndarray, rows: np.ndarray, room: np.ndarray, ex: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Exceedances of the box rows (joints) then the obstacle rows into ``ex`` (n + k) (see ``scaling``)."""
+    n = v_b.size
+    for i in range(n):
+        vi = v_b[i]
+        r = up[i] if vi > 0.0 else down[i]
+        if vi == 0.0:
+            ex[i] = 0.0
+        elif r * vi > 0.0:
+            ex[i] = vi / r
+        else:
+            ex[i] = np.inf
+    for g in range(rows.shape[0]):
+        rv = 0.0
+        for p in range(n):
+            rv += rows[g, p] * v_b[p]
+        if rv <= 0.0:
+            ex[n + g] = 0.0
+        elif room[g] > 0.0:
+            ex[n + g] = rv / room[g]
+        else:
+            ex[n + g] = np.inf
+
+
+@nb.njit(**_JIT)
+def _finish(
+    b: int,
+    v_b: np.ndarray,
+    ex: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    v_b0: np.ndarray,
+    v_dec: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    row_room: np.ndarray,
+    inside: np.ndarray,
+    displaced: bool,
+    tol: float,
+    command: np.ndarray,
+    p_out: np.ndarray,
+    active_j: np.ndarray,
+    active_o: np.ndarray,
+    fallback: np.ndarray,
+    incompatible: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Scaling (26), command (19), fallback and diagnostics of batch element ``b``."""
+    n, k = lower.shape[1], rows.shape[1]
+    worst = 1.0
+    for i in range(ex.size):
+        if ex[i] > worst:
+            worst = ex[i]
+    p = 1.0 / worst
+    p_out[b] = p
+    fb = False
+    if displaced:
+        for i in range(n):
+            fb |= lower[b, i] > upper[b, i] + tol  # an empty box
+        for g in range(k):
+            fb |= row_room[g] < -tol  # an obstacle row already violated at q_b
+    fallback[b] = fb
+    inc = False
+    for i in range(n):
+        c = v_dec[b, i] if fb else v_b0[b, i] + p * v_b[i]
+        command[b, i] = c
+        inc |= (c > upper[b, i] + tol) | (c < lower[b, i] - tol)
+        active_j[b, i] = (c >= upper[b, i] - tol) | (c <= lower[b, i] + tol)
+    for g in range(k):
+        rv = 0.0
+        for i in range(n):
+            rv += rows[b, g, i] * command[b, i]
+        inc |= (rv > row_limits[b, g] + tol) | inside[b, g]
+        active_o[b, g] = rv >= row_limits[b, g] - tol
+    if k == 0:
+        for g in range(inside.shape[1]):
+            active_o[b, g] = inside[b, g]
+    incompatible[b] = inc
+
+
+@nb.njit(**_JIT)
+def _rooms(b: int, lower, upper, v_b0, rows, row_limits):  # pragma: no cover - compiled
+    """Rooms (25) from ``q_b``: box up, box down, obstacle rows."""
+    up = upper[b] - v_b0[b]
+    down = lower[b] - v_b0[b]
+    room = row_limits[b] - _matvec(rows[b], v_b0[b])
+    return up, down, room
+
+
+@nb.njit(**_JIT)
+def operational_batch(
+    jac: np.ndarray,
+    error: np.ndarray,
+    h: float,
+    dt: float,
+    jac2: np.ndarray,
+    xdot2: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    v_b0: np.ndarray,
+    v_dec: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    inside: np.ndarray,
+    damping: float,
+    ex_max: float,
+    passive: bool,
+    displaced: bool,
+    tol: float,
+    command: np.ndarray,
+    v_b_out: np.ndarray,
+    p_out: np.ndarray,
+    passive_j: np.ndarray,
+    passive_o: np.ndarray,
+    active_j: np.ndarray,
+    active_o: np.ndarray,
+    fallback: np.ndarray,
+    incompatible: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    """Steps 3-4 for a batch of operational requests; writes the outputs, returns the most iterations.
+
+    Shapes: ``jac (B, m, n)``, ``error (B, m)`` (the task error from ``q_b``
+    [m], turned into the velocity (22) ``e/‖e‖·min(h, ‖e‖/dt)``), ``jac2
+    (B, m2, n)``, ``xdot2 (B, m2)`` (a second task, ``m2 = 0`` for none),
+    box ``(B, n)``, ``rows (B, k, n)``, ``row_limits``/``inside (B, k)``.
+    """
+    big_b, m, n = jac.shape
+    k, m2 = rows.shape[1], jac2.shape[1]
+    lam2 = damping * damping
+    a = np.empty((k + m + m2, n))
+    xd = np.zeros(k + m + m2)
+    starts = np.empty(4, dtype=np.int64)
+    ex = np.empty(n + k)
+    most = 1
+    xdot = np.empty((big_b, m))
+    for b in range(big_b):
+        norm = np.sqrt(np.sum(error[b] * error[b]))  # (22)
+        speed = min(h, norm / dt)
+        for i in range(m):
+            xdot[b, i] = error[b, i] * speed / norm if norm > 0.0 else 0.0
+        width = np.maximum(upper[b] - lower[b], 0.0)
+        top = width.max()
+        w = width / top if top > 0.0 else np.zeros(n)
+        up, down, room = _rooms(b, lower, upper, v_b0, rows, row_limits)
+        a[:m] = jac[b]
+        xd[:m] = xdot[b]
+        a[m : m + m2] = jac2[b]
+        xd[m : m + m2] = xdot2[b]
+        starts[0], starts[1], starts[2], starts[3] = 0, 0, m, m + m2
+        v_b = _prioritized(a[: m + m2], xd[: m + m2], starts, w, lam2)
+        _exceedances(v_b, up, down, rows[b], room, ex)
+        pj = passive_j[b]
+        po = passive_o[b]
+        pj[:] = False
+        po[:] = False
+        it = 1
+        if passive:
+            while it <= n + k:
+                worst, best = 0, -1.0
+                for i in range(n + k):
+                    e = 0.0 if (pj[i] if i < n else po[i - n]) else ex[i]
+                    if e > best:
+                        worst, best = i, e
+                if not best > ex_max:
+                    break
+                if worst < n:
+                    pj[worst] = True
+                else:
+                    po[worst - n] = True
+                it += 1
+                kp = 0
+                for g in range(k):
+                    if po[g]:
+                        a[kp] = rows[b, g]
+                        xd[kp] = 0.0
+                        kp += 1
+                a[kp : kp + m] = jac[b]
+                xd[kp : kp + m] = xdot[b]
+                a[kp + m : kp + m + m2] = jac2[b]
+                xd[kp + m : kp + m + m2] = xdot2[b]
+                starts[0], starts[1], starts[2], starts[3] = 0, kp, kp + m, kp + m + m2
+                wp = np.where(pj, 0.0, w)
+                v_b = _prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2)
+                _exceedances(v_b, up, down, rows[b], room, ex)
+        most = max(most, it)
+        v_b_out[b] = v_b
+        _finish(
+            b, v_b, ex, lower, upper, v_b0, v_dec, rows, row_limits, room, inside, displaced, tol,
+            command, p_out, active_j, active_o, fallback, incompatible,
+        )  # fmt: skip
+    return most
+
+
+@nb.njit(**_JIT)
+def scale_batch(
+    v_b: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    v_b0: np.ndarray,
+    v_dec: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    inside: np.ndarray,
+    displaced: bool,
+    tol: float,
+    command: np.ndarray,
+    p_out: np.ndarray,
+    active_j: np.ndarray,
+    active_o: np.ndarray,
+    fallback: np.ndarray,
+    incompatible: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """Step 4 alone, for a given ``v_b (B, n)`` (joint-velocity requests)."""
+    n, k = lower.shape[1], rows.shape[1]
+    ex = np.empty(n + k)
+    for b in range(v_b.shape[0]):
+        up, down, room = _rooms(b, lower, upper, v_b0, rows, row_limits)
+        _exceedances(v_b[b], up, down, rows[b], room, ex)
+        _finish(
+            b, v_b[b], ex, lower, upper, v_b0, v_dec, rows, row_limits, room, inside, displaced, tol,
+            command, p_out, active_j, active_o, fallback, incompatible,
+        )  # fmt: skip
