@@ -3,8 +3,9 @@
     python -m benchmarks.speed [--quick] --out runs/bench.json
 
 (a) filter time per step on the same recorded states of RCC-7R-Wall-v0 (a
-    random operator through the rcc filter) for the rcc, qp and mink filters:
-    each filter's ``command()`` after ``set_state(q, v)``;
+    random operator through the rcc filter) for the rcc filter (compiled
+    steps 3-4, the default, and its NumPy reference), qp and mink: each
+    filter's ``command()`` after ``set_state(q, v)``;
 (b) env steps per second of one env, for each id, raw and filtered;
 (c) the batched env (``gym.make_vec(id, N)``) for N = 1 ... 4096 against a
     Python loop of N single filtered envs (N <= 256) and against the floor: the
@@ -94,9 +95,11 @@ def filter_times(states: list, repeats: int) -> dict[str, Any]:
     """Per-call time of each filter's ``command()`` on the same states."""
     wrappers: dict[str, Any] = {}
     out: dict[str, Any] = {}
-    for name in ("rcc", "qp", "mink"):
+    variants = {"rcc": ("rcc", None), "rcc-numpy": ("rcc", {"backend": "numpy"}), "qp": ("qp", None)}
+    variants["mink"] = ("mink", None)
+    for name, (filter_name, filter_kwargs) in variants.items():
         try:
-            wrapper = make_env("7r_wall", name)
+            wrapper = make_env("7r_wall", filter_name, filter_kwargs)
             wrapper.reset(seed=0)
             arm = wrapper.unwrapped
             arm.set_state(states[0][0], states[0][1])
@@ -164,8 +167,10 @@ def single_env_rates(seconds: float, repeats: int) -> dict[str, Any]:
 # -- (c) the batched env, the loop, the floor ---------------------------------------------------------
 
 
-def _batched(env_id: str, n: int, rng: np.random.Generator) -> tuple[ArmReachVectorEnv, Callable[[], int]]:
-    venv = gym.make_vec(env_id, n, vectorization_mode="vector_entry_point")
+def _batched(
+    env_id: str, n: int, rng: np.random.Generator, **kwargs: Any
+) -> tuple[ArmReachVectorEnv, Callable[[], int]]:
+    venv = gym.make_vec(env_id, n, vectorization_mode="vector_entry_point", **kwargs)
     venv.reset(seed=0)
     actions = [rng.uniform(-1.0, 1.0, venv.action_space.shape).astype(np.float32) for _ in range(8)]
     steps = max(1, 2048 // n)
@@ -245,7 +250,8 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
         loop_rate = float("nan")
         for n in sorted(ns):
             venv, batched = _batched(env_id, n, rng)
-            variants = {"batched": batched, "floor_1_data": _floor(env_id, n, 1, rng)}
+            numpy_venv, batched_numpy = _batched(env_id, n, rng, filter_kwargs={"backend": "numpy"})
+            variants = {"batched": batched, "batched_numpy": batched_numpy, "floor_1_data": _floor(env_id, n, 1, rng)}
             if n <= FLOOR_MAX_DATA:
                 variants["floor_n_data"] = _floor(env_id, n, n, rng)
             if n <= LOOP_MAX_N:
@@ -265,8 +271,10 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
                 loop_rate = rates["loop"]["median"]  # per env step, flat in N: reused above LOOP_MAX_N
             row["speedup_vs_loop"] = b / loop_rate
             row["loop_measured_at_N"] = min(n, LOOP_MAX_N)
+            row["compiled_over_numpy_backend"] = b / rates["batched_numpy"]["median"]
             rows.append(row)
             venv.close()
+            numpy_venv.close()
             print(f"  {env_id} N={n}: {b:,.0f} env-steps/s", flush=True)
         out[env_id] = rows
     return out
@@ -332,9 +340,9 @@ def markdown(results: dict[str, Any]) -> str:
         lines.append(f"| {env_id} | {raw:,.0f} | {filt:,.0f} | {r['rcc_slowdown']:.1f} |")
     lines += ["", "### (c) batched env (rcc filter), env-steps/s", ""]
     lines += [
-        "| id | N | batched | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
+        "| id | N | batched | numpy backend | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
         "| batched/floor(1) cost | batched/floor(N) cost | filter µs | MuJoCo µs |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for env_id, rows in results["batched"].items():
         for r in rows:
@@ -347,7 +355,8 @@ def markdown(results: dict[str, Any]) -> str:
                 speed += f" (loop at N={r['loop_measured_at_N']})"
             over_n = f"{r['batched_over_floor_n_data']:.2f}" if "batched_over_floor_n_data" in r else "–"
             lines.append(
-                f"| {env_id} | {r['N']} | {med('batched_env_steps_per_s')} | {med('loop_env_steps_per_s')} | {speed} "
+                f"| {env_id} | {r['N']} | {med('batched_env_steps_per_s')} | {med('batched_numpy_env_steps_per_s')} "
+                f"| {med('loop_env_steps_per_s')} | {speed} "
                 f"| {med('floor_1_data_env_steps_per_s')} | {med('floor_n_data_env_steps_per_s')} "
                 f"| {r['batched_over_floor_1_data']:.2f} | {over_n} "
                 f"| {r['batched_filter_us_per_env_step']:.2f} | {r['batched_kinematics_us_per_env_step']:.2f} |"

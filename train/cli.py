@@ -92,6 +92,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import configure
 
+    from rcc_gym.envs.sb3 import make_sb3_vec_env
     from train.callbacks import CostEvalCallback, ViolationCounter
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "checkpoint_freq"):
@@ -113,6 +114,11 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     _positive("n_envs", n_envs)
     _positive("timesteps", timesteps)
     _positive("action_repeat", action_repeat)
+    vec_env = block.get("vec_env", "dummy")
+    if vec_env not in ("dummy", "batched"):
+        raise InvalidConfigError(f"vec_env must be 'dummy' or 'batched', got {vec_env!r}")
+    if vec_env == "batched" and action_repeat > 1:
+        raise InvalidConfigError("action_repeat > 1 needs vec_env: dummy (ActionRepeat wraps single envs)")
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
     env_kwargs |= block.get("env_kwargs") or {}
     algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
@@ -125,10 +131,13 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     (out / "config.yml").write_text(yaml.safe_dump(config, sort_keys=False))
 
     torch.set_num_threads(args.threads)
-    repeat_kwargs: dict[str, Any] = {}
-    if action_repeat > 1:
-        repeat_kwargs = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": action_repeat}}
-    venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
+    if vec_env == "batched":  # one batched env (rcc_gym.envs.vector): kinematics and filter in one call
+        venv = make_sb3_vec_env(args.env, n_envs, seed=args.seed, **env_kwargs)
+    else:
+        repeat_kwargs: dict[str, Any] = {}
+        if action_repeat > 1:
+            repeat_kwargs = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": action_repeat}}
+        venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
     model = algo_cls(
         block.get("policy", "MlpPolicy"), venv, seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs
     )

@@ -2,16 +2,18 @@ r"""Hyperparameters as data: ``train/hyperparams.yml``, one block per algorithm 
 
 The file follows rl-baselines3-zoo's keys. Each block holds the keyword
 arguments of the SB3 algorithm (``learning_rate``, ``batch_size``, ``gamma``,
-``policy_kwargs``, ...) plus four keys this package reads itself:
+``policy_kwargs``, ...) plus these keys, which this package reads itself:
 
 ========================  ==========================================================
 key                       meaning
 ========================  ==========================================================
 ``policy``                SB3 policy name (``"MlpPolicy"``)
-``n_envs``                number of training envs (a ``DummyVecEnv``)
+``n_envs``                number of training envs
 ``n_timesteps``           default training budget when ``--timesteps`` is not given
 ``env_kwargs``            extra keyword arguments of ``gym.make`` (e.g. ``filter_kwargs``)
 ``action_repeat``         control periods per agent decision (``ActionRepeat``; default 1)
+``vec_env``               ``dummy`` (SB3's ``DummyVecEnv`` of single envs, default) or
+                          ``batched`` (one :class:`~rcc_gym.envs.vector.ArmReachVectorEnv`)
 ========================  ==========================================================
 
 Values in zoo notation are converted: ``policy_kwargs`` may be a string such
@@ -36,7 +38,7 @@ from rcc_gym.errors import InvalidConfigError
 ALGOS = ("ppo", "sac")
 """Algorithms this package trains."""
 
-OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat")
+OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat", "vec_env")
 """Keys of a block that are not passed to the algorithm's constructor."""
 
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")

@@ -31,18 +31,23 @@ sac:
   RCC-7R-Wall-v0:
     <<: *sac
 
-# PPO: ~900 steps/s here; 350k steps (6 min) reached a mean final distance of
-# 0.14 m and success 0.02 on RCC-3R-Reach-v0 with the filter (SAC does better per minute).
+# PPO on the batched env (rcc_gym.envs.vector, one filter call for the 64 envs):
+# ~5300 steps/s on this 2-core CPU, against ~400 for SAC, where each gradient
+# step is the cost. 64 envs x 64 steps = 4096 samples per update, 10 epochs of
+# minibatches of 512 (80 gradient steps per update). First numbers (seed 0,
+# 750k steps, 2.4 min): 12 cm and 15 % success on RCC-3R-Reach-v0 with the filter,
+# 21 cm on RCC-7R-Reach-v0, still falling.
 ppo:
   RCC-3R-Reach-v0: &ppo
-    n_timesteps: 1000000
+    n_timesteps: 6000000
     policy: MlpPolicy
-    n_envs: 8
-    n_steps: 256          # per env: 2048 samples per update
-    batch_size: 256
+    vec_env: batched
+    n_envs: 64
+    n_steps: 64           # per env: 4096 samples per update
+    batch_size: 512
     n_epochs: 10
     learning_rate: 3.0e-4
-    gamma: 0.98
+    gamma: 0.99
     gae_lambda: 0.95
     clip_range: 0.2
     ent_coef: 0.0

@@ -333,10 +333,11 @@ class RccFilter:
         n, k = self.n, c.row_limits.shape[-1]
 
         def flat(x: np.ndarray, tail: int, dtype: type = np.float64) -> np.ndarray:
+            # always C-contiguous and writeable: one compiled signature for every caller
             if not batch and x.ndim == tail:  # one state: a view
-                return np.ascontiguousarray(x[None], dtype=dtype)
+                return np.require(x[None], dtype, ("C", "W"))
             shape = x.shape[x.ndim - tail :]
-            return np.ascontiguousarray(np.broadcast_to(x, batch + shape).reshape((size,) + shape), dtype=dtype)
+            return np.require(np.broadcast_to(x, batch + shape).reshape((size,) + shape), dtype, ("C", "W"))
 
         box = flat(c.lower, 1), flat(c.upper, 1), flat(v_b0, 1), flat(c.v_dec, 1)
         obstacle = flat(c.rows, 2), flat(c.row_limits, 1), flat(c.inside, 1, np.bool_)
@@ -429,8 +430,6 @@ class RccFilter:
             return v_first, none[0], none[1], 1, ex_first
 
         batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
-        if not batch:  # one state: the same iterations without the batch bookkeeping
-            return self._passive_single(tasks, weights, rooms_b, c.rows, v_first, ex_first)
         size = int(np.prod(batch, dtype=int))
 
         def flat(x: np.ndarray, tail: int) -> np.ndarray:
@@ -473,37 +472,6 @@ class RccFilter:
             return x.reshape(batch + x.shape[1:])
 
         return back(v_b), back(passive_j), back(passive_o), iterations, (back(ex_box), back(ex_obs))
-
-    def _passive_single(
-        self,
-        tasks: list[Task],
-        weights: FloatArray,
-        rooms: tuple[FloatArray, FloatArray, FloatArray],
-        rows: FloatArray,
-        v_b: FloatArray,
-        ex: tuple[FloatArray, FloatArray],
-    ) -> tuple[FloatArray, np.ndarray, np.ndarray, int, tuple[FloatArray, FloatArray]]:
-        """:meth:`_passive_avoidance` for one unbatched state (the single-env hot path)."""
-        n, m = self.n, rows.shape[0]
-        passive_j, passive_o = np.zeros(n, dtype=bool), np.zeros(m, dtype=bool)
-        ex_all = np.concatenate(ex)  # joints then obstacle rows; passive rows are zeroed in it
-        iterations = 1
-        while iterations <= n + m:
-            worst = int(ex_all.argmax())
-            if not ex_all[worst] > self.ex_max:
-                break
-            if worst < n:
-                passive_j[worst] = True
-            else:
-                passive_o[worst - n] = True
-            iterations += 1
-            level: list[Task] = [(rows * passive_o[:, None], np.zeros(m))] if passive_o.any() else []
-            v_b = prioritized_ivk(level + tasks, np.where(passive_j, 0.0, weights), self.damping)
-            ex = self._row_exceedances(v_b, rooms, rows)
-            ex_all = np.concatenate(ex)
-            ex_all[:n][passive_j] = 0.0
-            ex_all[n:][passive_o] = 0.0
-        return v_b, passive_j, passive_o, iterations, ex
 
     def _finish(
         self,

@@ -73,9 +73,16 @@ def _cholesky(g: np.ndarray) -> None:  # pragma: no cover - compiled
 
 @nb.njit(**_JIT)
 def _cho_solve(chol: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
-    """Solve ``L Lᵀ x = b`` with the factor of :func:`_cholesky`."""
-    k = b.size
+    """Solve ``L Lᵀ x = b`` with the factor of :func:`_cholesky` (a new ``x``)."""
     x = b.copy()
+    _cho_solve_inplace(chol, x)
+    return x
+
+
+@nb.njit(**_JIT)
+def _cho_solve_inplace(chol: np.ndarray, x: np.ndarray) -> None:  # pragma: no cover - compiled
+    """Overwrite ``x`` (holding ``b``) with the solution of ``L Lᵀ x = b``."""
+    k = x.size
     for i in range(k):
         s = x[i]
         for p in range(i):
@@ -86,14 +93,13 @@ def _cho_solve(chol: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cov
         for p in range(i + 1, k):
             s -= chol[p, i] * x[p]
         x[i] = s / chol[i, i]
-    return x
 
 
 @nb.njit(**_JIT)
-def _damped_gram_factor(jac: np.ndarray, w: np.ndarray, lam2: float) -> np.ndarray:  # pragma: no cover
-    """Cholesky factor of ``J W Jᵀ + λ² I`` (k, k)."""
+def _damped_gram_factor(jac: np.ndarray, w: np.ndarray, lam2: float, g: np.ndarray) -> np.ndarray:  # pragma: no cover
+    """Cholesky factor of ``J W Jᵀ + λ² I`` (k, k), written into the scratch ``g`` (at least k × k)."""
     k, n = jac.shape
-    g = np.empty((k, k))
+    g = g[:k, :k]
     for i in range(k):
         for j in range(i + 1):
             s = 0.0
@@ -108,39 +114,48 @@ def _damped_gram_factor(jac: np.ndarray, w: np.ndarray, lam2: float) -> np.ndarr
 
 @nb.njit(**_JIT)
 def _prioritized(
-    a: np.ndarray, xd: np.ndarray, starts: np.ndarray, w: np.ndarray, lam2: float
-) -> np.ndarray:  # pragma: no cover - compiled
-    """Prioritized weighted IVK over the levels ``a[starts[l]:starts[l+1]]`` (see ``ivk.prioritized_ivk``)."""
+    a: np.ndarray, xd: np.ndarray, starts: np.ndarray, w: np.ndarray, lam2: float, v: np.ndarray, g: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Prioritized weighted IVK over the levels ``a[starts[l]:starts[l+1]]`` (see ``ivk.prioritized_ivk``).
+
+    Writes the solution into ``v`` (n,); ``g`` is scratch of at least (rows, rows + 1).
+    """
     n = w.size
-    v = np.zeros(n)
-    proj = np.eye(n)
-    last = -1
+    v[:] = 0.0
+    first, last = -1, -1
     for lev in range(starts.size - 1):
         if starts[lev + 1] > starts[lev]:
             last = lev
-    for lev in range(last + 1):
+            if first < 0:
+                first = lev
+    proj = np.eye(n) if last > first else np.empty((0, 0))  # one level: no projector at all
+    for lev in range(first, last + 1):
         lo, hi = starts[lev], starts[lev + 1]
         if hi == lo:
             continue
         jac = a[lo:hi]
-        jp = _matmul(jac, proj)
-        res = xd[lo:hi] - _matvec(jac, v)
-        chol = _damped_gram_factor(jp, w, lam2)
+        if lev == first:  # P = I and v = 0 so far
+            jp = jac
+            res = xd[lo:hi]
+        else:
+            jp = _matmul(jac, proj)
+            res = xd[lo:hi] - _matvec(jac, v)
+        chol = _damped_gram_factor(jp, w, lam2, g)
         if lev == last:  # the last level needs no projector: solve, don't invert
-            y = _cho_solve(chol, res)
+            y = g[: hi - lo, g.shape[1] - 1]  # the scratch's last column (the factor uses the others)
+            y[:] = res
+            _cho_solve_inplace(chol, y)
             for p in range(n):
                 s = 0.0
                 for i in range(hi - lo):
                     s += jp[i, p] * y[i]
                 v[p] += w[p] * s
-        else:
+        else:  # rare (passive obstacle rows or a second task): allocations are fine here
             pinv = np.empty((n, hi - lo))  # W Jpᵀ G⁻¹, one column of Jp at a time
             for p in range(n):
-                col = _cho_solve(chol, jp[:, p] * w[p])
-                pinv[p, :] = col
+                pinv[p, :] = _cho_solve(chol, jp[:, p] * w[p])
             v += _matvec(pinv, res)
             proj -= _matmul(pinv, jp)
-    return v
 
 
 @nb.njit(**_JIT)
@@ -226,12 +241,16 @@ def _finish(
 
 
 @nb.njit(**_JIT)
-def _rooms(b: int, lower, upper, v_b0, rows, row_limits):  # pragma: no cover - compiled
-    """Rooms (25) from ``q_b``: box up, box down, obstacle rows."""
-    up = upper[b] - v_b0[b]
-    down = lower[b] - v_b0[b]
-    room = row_limits[b] - _matvec(rows[b], v_b0[b])
-    return up, down, room
+def _rooms(b, lower, upper, v_b0, rows, row_limits, up, down, room) -> None:  # pragma: no cover - compiled
+    """Rooms (25) from ``q_b`` into ``up``, ``down`` (box) and ``room`` (obstacle rows)."""
+    for i in range(lower.shape[1]):
+        up[i] = upper[b, i] - v_b0[b, i]
+        down[i] = lower[b, i] - v_b0[b, i]
+    for g in range(rows.shape[1]):
+        s = 0.0
+        for i in range(lower.shape[1]):
+            s += rows[b, g, i] * v_b0[b, i]
+        room[g] = row_limits[b, g] - s
 
 
 @nb.njit(**_JIT)
@@ -278,23 +297,32 @@ def operational_batch(
     xd = np.zeros(k + m + m2)
     starts = np.empty(4, dtype=np.int64)
     ex = np.empty(n + k)
+    up, down, room, w, wp = np.empty(n), np.empty(n), np.empty(k), np.empty(n), np.empty(n)
+    v_b = np.empty(n)
+    gram = np.empty((k + m + m2, k + m + m2 + 1))  # scratch of the solves
     most = 1
     xdot = np.empty((big_b, m))
     for b in range(big_b):
-        norm = np.sqrt(np.sum(error[b] * error[b]))  # (22)
+        norm = 0.0
+        for i in range(m):
+            norm += error[b, i] * error[b, i]
+        norm = np.sqrt(norm)  # (22)
         speed = min(h, norm / dt)
         for i in range(m):
             xdot[b, i] = error[b, i] * speed / norm if norm > 0.0 else 0.0
-        width = np.maximum(upper[b] - lower[b], 0.0)
-        top = width.max()
-        w = width / top if top > 0.0 else np.zeros(n)
-        up, down, room = _rooms(b, lower, upper, v_b0, rows, row_limits)
+        top = 0.0  # weights: the box widths normalised by the largest
+        for i in range(n):
+            w[i] = max(upper[b, i] - lower[b, i], 0.0)
+            top = max(top, w[i])
+        for i in range(n):
+            w[i] = w[i] / top if top > 0.0 else 0.0
+        _rooms(b, lower, upper, v_b0, rows, row_limits, up, down, room)
         a[:m] = jac[b]
         xd[:m] = xdot[b]
         a[m : m + m2] = jac2[b]
         xd[m : m + m2] = xdot2[b]
         starts[0], starts[1], starts[2], starts[3] = 0, 0, m, m + m2
-        v_b = _prioritized(a[: m + m2], xd[: m + m2], starts, w, lam2)
+        _prioritized(a[: m + m2], xd[: m + m2], starts, w, lam2, v_b, gram)
         _exceedances(v_b, up, down, rows[b], room, ex)
         pj = passive_j[b]
         po = passive_o[b]
@@ -326,8 +354,9 @@ def operational_batch(
                 a[kp + m : kp + m + m2] = jac2[b]
                 xd[kp + m : kp + m + m2] = xdot2[b]
                 starts[0], starts[1], starts[2], starts[3] = 0, kp, kp + m, kp + m + m2
-                wp = np.where(pj, 0.0, w)
-                v_b = _prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2)
+                for i in range(n):
+                    wp[i] = 0.0 if pj[i] else w[i]
+                _prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, v_b, gram)
                 _exceedances(v_b, up, down, rows[b], room, ex)
         most = max(most, it)
         v_b_out[b] = v_b
@@ -360,8 +389,9 @@ def scale_batch(
     """Step 4 alone, for a given ``v_b (B, n)`` (joint-velocity requests)."""
     n, k = lower.shape[1], rows.shape[1]
     ex = np.empty(n + k)
+    up, down, room = np.empty(n), np.empty(n), np.empty(k)
     for b in range(v_b.shape[0]):
-        up, down, room = _rooms(b, lower, upper, v_b0, rows, row_limits)
+        _rooms(b, lower, upper, v_b0, rows, row_limits, up, down, room)
         _exceedances(v_b[b], up, down, rows[b], room, ex)
         _finish(
             b, v_b[b], ex, lower, upper, v_b0, v_dec, rows, row_limits, room, inside, displaced, tol,

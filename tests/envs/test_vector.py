@@ -279,3 +279,19 @@ def test_rgb_array_frames_match_sync():
         np.testing.assert_array_equal(got, expected)
     assert np.any(frames[0] != frames[1])  # each env drawn in its own state
     vec.close()
+
+
+def test_success_bonus_reward_matches_sync():
+    """The reward with a success bonus, batched and single, on episodes that do reach the target."""
+    vec, sync = _pair("RCC-3R-Reach-v0", success_bonus=1.0, success_radius=0.5, max_episode_steps=None)
+    obs, _ = sync.reset(seed=3)
+    vec.reset(seed=3)
+    bonus_steps = 0
+    for _ in range(150):
+        action = np.clip(10.0 * obs[:, -2:], -1.0, 1.0)  # toward the target
+        obs, rew_s, *_, info_s = sync.step(action)
+        _, rew_v, *_ = vec.step(action)
+        np.testing.assert_allclose(rew_v, rew_s, rtol=0, atol=TOL)
+        np.testing.assert_allclose(rew_s, -info_s["distance"] + info_s["is_success"], rtol=0, atol=1e-12)
+        bonus_steps += int(info_s["is_success"].sum())
+    assert bonus_steps > 0

@@ -172,3 +172,54 @@ def test_unknown_hyperparameter_and_env_are_named() -> None:
         load_hyperparams("sac", "RCC-Arm-v0")
     with pytest.raises(HyperparamsError, match="key=value"):
         parse_overrides(["gamma"])
+
+
+@pytest.mark.parametrize(
+    ("extra", "repeat"),
+    [(["action_repeat=4"], 4), (["vec_env=batched", "n_envs=4"], 1)],
+    ids=["action_repeat", "batched"],
+)
+def test_action_repeat_and_batched_env_count_every_control_step(tmp_path: Path, extra: list[str], repeat: int) -> None:
+    """Unfiltered random exploration: violations counted over every control period, also behind the options."""
+    argv = ["--algo", "sac", "--env", ENV, "--safety-filter", "none", "--timesteps", "400", "--seed", "0"]
+    argv += ["--out", str(tmp_path), "--eval-freq", "400", "--eval-episodes", "1", "--final-eval-episodes", "1"]
+    argv += ["--no-progress-bar", "--hyperparams", "policy_kwargs=dict(net_arch=[32, 32])", *FAST["sac"], *extra]
+    assert main(argv) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["action_repeat"] == repeat
+    assert metrics["control_steps_train"] == metrics["timesteps"] * repeat
+    assert 0 < metrics["violating_steps_train"] <= metrics["control_steps_train"]
+    assert metrics["final_eval"]["steps"] == 300  # one episode of 3 s, counted in control periods
+    model = SAC.load(tmp_path / "model.zip", device="cpu")
+    assert getattr(model, "action_repeat", 1) == repeat  # PolicyAgent reads it back
+
+
+def test_policy_agent_holds_actions_as_trained(tmp_path: Path) -> None:
+    import gymnasium as gym
+
+    from rcc_gym.agents import PolicyAgent
+
+    env = gym.make(ENV)
+    model = SAC("MlpPolicy", env, policy_kwargs={"net_arch": [8]}, seed=0, device="cpu")
+    model.action_repeat = 3
+    model.save(tmp_path / "m")
+    agent = PolicyAgent(env, str(tmp_path / "m.zip"))
+    calls = []
+    predict = agent.model.predict
+    agent.model.predict = lambda obs, **kw: (calls.append(1), predict(obs, **kw))[1]
+    obs, _ = env.reset(seed=0)
+    actions = [agent(obs + i) for i in range(7)]  # a new observation every call
+    assert len(calls) == 3  # asked at calls 0, 3 and 6
+    np.testing.assert_array_equal(actions[0], actions[2])
+    agent.reset()
+    agent(obs)
+    assert len(calls) == 4  # a new episode asks again
+
+
+@pytest.mark.parametrize("bad", [["vec_env=subproc"], ["vec_env=batched", "action_repeat=2"], ["action_repeat=0"]])
+def test_bad_vec_env_or_action_repeat_is_named(tmp_path: Path, capsys: pytest.CaptureFixture, bad: list[str]) -> None:
+    argv = ["--algo", "sac", "--env", ENV, "--timesteps", "10", "--out", str(tmp_path), "--no-progress-bar"]
+    with pytest.raises(SystemExit):
+        main([*argv, "--hyperparams", *bad])
+    assert bad[-1].split("=")[0] in capsys.readouterr().err
+    assert not (tmp_path / "config.yml").exists()  # rejected before anything is written
