@@ -5,6 +5,8 @@ from __future__ import annotations
 import re
 from pathlib import Path
 
+import pytest
+
 ROOT = Path(__file__).resolve().parents[1]
 README = (ROOT / "README.md").read_text()
 
@@ -52,3 +54,21 @@ def test_defaults_quoted_in_the_readme_match_the_code():
     assert "`ex_max = 10³`, envelope 1 cm" in README and wall["ex_max"] == 1e3 and wall["envelope"] == 0.01
     assert wall["stop_test"] == "bound" and "provable stop bound" in README
     assert gym.spec("RCC-7R-Wall-v0").max_episode_steps == MAX_EPISODE_STEPS
+
+
+def test_training_recipe_quoted_in_the_readme_is_the_file():
+    """The PPO recipe the README describes is the one `python -m train` reads."""
+    pytest.importorskip("stable_baselines3")
+    from train.hyperparams import load_hyperparams
+
+    assert "6 M steps, 64 envs in one batched env" in README and "[256, 256], γ = 0.99" in README
+    for env_id in ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0"):
+        block = load_hyperparams("ppo", env_id)
+        assert (block["n_timesteps"], block["n_envs"], block["vec_env"], block["gamma"]) == (
+            6_000_000,
+            64,
+            "batched",
+            0.99,
+        )
+        assert block["n_steps"] * block["n_envs"] == 4096 and 4096 // block["batch_size"] * block["n_epochs"] == 80
+    assert "default 0" in README and '`RccFilter(..., backend="numpy")`' in README

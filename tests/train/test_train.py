@@ -146,7 +146,7 @@ def test_hyperparams_file_has_every_env_and_algo() -> None:
         for env_id in ENV_IDS[:3]:
             kwargs = to_algo_kwargs(cls, load_hyperparams(algo, env_id))
             assert isinstance(kwargs["policy_kwargs"], dict)
-            assert kwargs["gamma"] == 0.98
+            assert kwargs["gamma"] == {"ppo": 0.99, "sac": 0.98}[algo]
 
 
 def test_hyperparams_overrides_and_notation() -> None:
