@@ -81,8 +81,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     ``action_repeat`` (control periods per decision), ``control_steps_train``
     (control periods executed while training), ``wall_clock_s`` (of
     ``learn``, periodic evaluations included), ``final_success_rate``,
-    ``mean_final_distance`` [m], ``violations_train`` (steps that broke each
-    limit over all training steps, by kind), ``violating_steps_train``,
+    ``mean_final_distance`` [m], ``violations_train`` (control periods that
+    broke each limit over all training, by kind), ``violating_steps_train``,
     ``violations_eval`` (the same over the final evaluation), ``final_eval``
     (its full result), ``hyperparams``, ``versions``.
     """
@@ -107,7 +107,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if args.n_envs is not None:
         block["n_envs"] = args.n_envs
     n_envs = int(block.get("n_envs", 1))
-    action_repeat = int(block.get("action_repeat", 1))
+    action_repeat = block.get("action_repeat", 1)
+    if not isinstance(action_repeat, int) or isinstance(action_repeat, bool):
+        raise InvalidConfigError(f"action_repeat must be an int >= 1, got {action_repeat!r}")
     timesteps = int(args.timesteps if args.timesteps is not None else block.get("n_timesteps", 100_000))
     eval_freq = args.eval_freq or max(timesteps // 10, 1)
     checkpoint_freq = args.checkpoint_freq or max(timesteps // 4, 1)

@@ -32,11 +32,10 @@ sac:
     <<: *sac
 
 # PPO on the batched env (rcc_gym.envs.vector, one filter call for the 64 envs):
-# ~5300 steps/s on this 2-core CPU, against ~400 for SAC, where each gradient
-# step is the cost. 64 envs x 64 steps = 4096 samples per update, 10 epochs of
-# minibatches of 512 (80 gradient steps per update). First numbers (seed 0,
-# 750k steps, 2.4 min): 12 cm and 15 % success on RCC-3R-Reach-v0 with the filter,
-# 21 cm on RCC-7R-Reach-v0, still falling.
+# 5-6k steps/s on this 2-core CPU with two runs side by side, against ~400 for
+# SAC, where each gradient step is the cost. 64 envs x 64 steps = 4096 samples
+# per update, 10 epochs of minibatches of 512 (80 gradient steps per update).
+# Results of the 6 M-step runs (seed 0): README, "Reinforcement learning".
 ppo:
   RCC-3R-Reach-v0: &ppo
     n_timesteps: 6000000

@@ -328,7 +328,12 @@ class RccFilter:
         (the kernel applies (22)); ``second`` a second task; with ``task=None``
         the given ``v_b`` is scaled (joint-velocity requests).
         """
-        batch = v_b0.shape[:-1]
+        leading = [v_b0.shape[:-1], c.rows.shape[:-2]]  # the batch every input broadcasts to
+        if task is not None:
+            leading += [task[0].shape[:-2], task[1].shape[:-1]]
+        if second is not None:
+            leading += [second[0].shape[:-2], second[1].shape[:-1]]
+        batch = np.broadcast_shapes(*leading)
         size = math.prod(batch)
         n, k = self.n, c.row_limits.shape[-1]
 

@@ -55,14 +55,19 @@ def _matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - c
 
 
 @nb.njit(**_JIT)
-def _cholesky(g: np.ndarray) -> None:  # pragma: no cover - compiled
-    """Lower Cholesky factor of a symmetric positive definite ``g`` (k, k), in place."""
+def _cholesky(g: np.ndarray, lam2: float) -> None:  # pragma: no cover - compiled
+    """Lower Cholesky factor of ``g = A + λ²I`` (k, k), ``A`` positive semi-definite, in place.
+
+    Every pivot of such a matrix is at least ``λ²`` in exact arithmetic; a pivot
+    that rounding pushed below is raised back to ``λ²``, so that a singular
+    ``A`` with a tiny damping still gives a finite factor.
+    """
     k = g.shape[0]
     for j in range(k):
         s = g[j, j]
         for p in range(j):
             s -= g[j, p] * g[j, p]
-        d = np.sqrt(s)
+        d = np.sqrt(max(s, lam2))
         g[j, j] = d
         for i in range(j + 1, k):
             s = g[i, j]
@@ -108,7 +113,7 @@ def _damped_gram_factor(jac: np.ndarray, w: np.ndarray, lam2: float, g: np.ndarr
             g[i, j] = s
             g[j, i] = s
         g[i, i] += lam2
-    _cholesky(g)
+    _cholesky(g, lam2)
     return g
 
 
@@ -234,9 +239,6 @@ def _finish(
             rv += rows[b, g, i] * command[b, i]
         inc |= (rv > row_limits[b, g] + tol) | inside[b, g]
         active_o[b, g] = rv >= row_limits[b, g] - tol
-    if k == 0:
-        for g in range(inside.shape[1]):
-            active_o[b, g] = inside[b, g]
     incompatible[b] = inc
 
 

@@ -154,6 +154,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             raise InvalidConfigError(f"ee_speed must be > 0 m/s, got {ee_speed!r}")
         self.distance_weight = float(distance_weight)
         self.success_bonus = float(success_bonus)
+        if not np.isfinite(self.success_bonus):
+            raise InvalidConfigError(f"success_bonus must be a finite number, got {success_bonus!r}")
         self.success_radius = float(success_radius)
         self.start_margin = float(start_margin)
         self.clearance = float(clearance)

@@ -141,3 +141,23 @@ def test_backend_is_checked() -> None:
     _, lim, *_ = _problem(0, 3, 2, 1, 1)
     with pytest.raises(InvalidConfigError, match="backend"):
         RccFilter(lim, 0.01, backend="cuda")  # type: ignore[arg-type]
+
+
+def test_compiled_broadcasts_like_numpy_and_stays_finite_at_a_singularity() -> None:
+    """One state with a batch of Jacobians; a rank-1 Jacobian with a tiny damping gives a finite command."""
+    rng, lim, dt, q, v_prev, jac, target, forward, _ = _problem(5, 3, 2, batch=4, pairs=1)
+    args = (q[0], v_prev[0], jac, target, lambda x: forward(x)[..., :])
+    for damping in (1e-3, 1e-9):
+        a = RccFilter(lim, dt, damping=damping, backend="compiled").operational(*args)
+        b = RccFilter(lim, dt, damping=damping, backend="numpy").operational(*args)
+        assert a.command.shape == b.command.shape == (4, 3) and a.p.shape == (4,)
+        if damping == 1e-3:
+            np.testing.assert_allclose(a.command, b.command, rtol=1e-7, atol=1e-7)
+            np.testing.assert_allclose(a.p, b.p, rtol=1e-7, atol=1e-7)
+    singular = np.array([[0.3, 0.7, 0.1], [0.6, 1.4, 0.2]]) / 3.0  # rank 1: dependent rows
+    for damping in (1e-6, 1e-9, 1e-12):
+        res = RccFilter(lim, dt, damping=damping).operational(
+            q[0], v_prev[0], singular, np.array([1.0, 1.0]), lambda x: singular @ x
+        )
+        assert np.all(np.isfinite(res.command)) and np.isfinite(res.p)
+        assert np.all(res.command >= res.lower - 1e-9) and np.all(res.command <= res.upper + 1e-9)

@@ -160,6 +160,7 @@ def test_integer_actions_are_real_actions(safety_filter: str | None) -> None:
         ({"render_mode": "rgb"}, "render_mode"),
         ({"start_margin": 0.5}, "start_margin"),
         ({"ee_speed": 0.0}, "ee_speed"),
+        ({"success_bonus": float("nan")}, "success_bonus"),
     ],
 )
 def test_bad_config_raises_at_construction(kwargs: dict[str, Any], word: str) -> None:

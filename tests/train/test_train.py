@@ -216,7 +216,9 @@ def test_policy_agent_holds_actions_as_trained(tmp_path: Path) -> None:
     assert len(calls) == 4  # a new episode asks again
 
 
-@pytest.mark.parametrize("bad", [["vec_env=subproc"], ["vec_env=batched", "action_repeat=2"], ["action_repeat=0"]])
+@pytest.mark.parametrize(
+    "bad", [["vec_env=subproc"], ["vec_env=batched", "action_repeat=2"], ["action_repeat=0"], ["action_repeat=2.5"]]
+)
 def test_bad_vec_env_or_action_repeat_is_named(tmp_path: Path, capsys: pytest.CaptureFixture, bad: list[str]) -> None:
     argv = ["--algo", "sac", "--env", ENV, "--timesteps", "10", "--out", str(tmp_path), "--no-progress-bar"]
     with pytest.raises(SystemExit):
