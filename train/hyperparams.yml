@@ -3,8 +3,9 @@
 # Override any key from the command line: --hyperparams learning_rate=1e-3 n_envs=4
 #
 # Episodes are 300 steps of 0.01 s and the reward is -distance [m] every step,
-# so the return is dense; gamma 0.98 (horizon ~50 steps = 0.5 s) is enough to
-# reach, and success is judged on the last step (distance < 2 cm).
+# so the return is dense; gamma 0.98-0.99 (a horizon of 50-100 steps, 0.5-1 s)
+# is enough to reach, and success is judged on the last step (distance < 2 cm).
+# PPO (below) is the recipe of the README's results; SAC is the earlier one.
 
 # SAC: 4 envs and one gradient step per vector step (4 transitions per update)
 # learnt ~3x faster in wall-clock than 1 env on a 2-core CPU (torch 1 thread),
