@@ -1,12 +1,15 @@
 """What a scripted operator reaches through each filter: a yardstick for the RL success rates.
 
     python -m benchmarks.reach_ceiling [--episodes 100] [--gain 5]
+    python -m benchmarks.reach_ceiling --env RCC-7R-Wall-v0 --policy runs/train/ppo-wall-rcc-s0/model.zip
 
 A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, −1, 1)``
 (operational actions), on the episodes that ``python -m train`` evaluates on
-(seeds ``1_000_000 + i``), through the rcc filter and on the raw arm. It
-prints, per env, the success rate (final distance under 2 cm), the mean final
-distance and the steps that broke a limit.
+(seeds ``1_000_000 + i``), through the rcc filter and on the raw arm; per env:
+the success rate (final distance under 2 cm), the mean final distance, the
+steps that broke a limit and the filter's mean scaling factor ``p`` (26).
+With ``--policy``, a trained model is evaluated on the same episodes through
+the filter, and the episodes each of the two solves are compared.
 """
 
 from __future__ import annotations
@@ -21,43 +24,61 @@ import numpy as np  # noqa: E402
 
 import rcc_gym  # noqa: E402, F401
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
+from train.evaluate import evaluate_policy_with_costs  # noqa: E402
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 
 
-def proportional_run(env_id: str, safety_filter: str, episodes: int, gain: float) -> dict[str, float]:
-    """Success rate, mean final distance [m] and violating steps of the controller on ``episodes`` episodes."""
-    env = gym.make(env_id, safety_filter=safety_filter)
-    arm = env.unwrapped
-    successes, distances, violating = 0, [], 0
-    for i in range(episodes):
-        obs, _ = env.reset(seed=EVAL_SEED_OFFSET + i)
-        done = False
-        while not done:
-            action = np.clip(gain * obs[-arm.m :] / arm.ee_speed, -1.0, 1.0)
-            obs, _, terminated, truncated, info = env.step(action)
-            violating += int(info["cost"] > 0.0)
-            done = terminated or truncated
-        successes += bool(info["is_success"])
-        distances.append(info["distance"])
-    env.close()
-    return {"success": successes / episodes, "distance": float(np.mean(distances)), "violating_steps": violating}
+class Proportional:
+    """``a = clip(gain·(x* − x)/ee_speed)`` from the observation's last ``m`` entries, with SB3's ``predict``."""
+
+    def __init__(self, env_id: str, gain: float) -> None:
+        arm = gym.make(env_id, safety_filter=None).unwrapped
+        self.m, self.scale = arm.m, gain / arm.ee_speed
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        return np.clip(self.scale * obs[-self.m :], -1.0, 1.0), None
+
+
+def _row(name: str, env_id: str, safety_filter: str, r: dict) -> str:
+    p = "–" if r["mean_filter_p"] is None else f"{r['mean_filter_p']:.2f}"
+    return (
+        f"| {env_id} | {name} | {safety_filter} | {r['success_rate']:.2f} | {100 * r['mean_final_distance']:.1f} cm "
+        f"| {r['violating_steps']} | {p} |"
+    )
 
 
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--episodes", type=int, default=100)
     parser.add_argument("--gain", type=float, default=5.0, help="proportional gain [1/s]")
+    parser.add_argument("--env", choices=IDS, default=None, help="one env only (default: all three)")
+    parser.add_argument("--policy", default=None, help="a trained .zip to compare on the same episodes (rcc filter)")
     args = parser.parse_args(argv)
-    print("| env | filter | success | mean final distance | steps with a violation |")
-    print("|---|---|---:|---:|---:|")
-    for env_id in IDS:
+    print("| env | agent | filter | success | mean final distance | steps with a violation | mean p |")
+    print("|---|---|---|---:|---:|---:|---:|")
+    for env_id in (args.env,) if args.env else IDS:
+        controller = Proportional(env_id, args.gain)
+        results = {}
         for safety_filter in ("rcc", "none"):
-            r = proportional_run(env_id, safety_filter, args.episodes, args.gain)
+            r = evaluate_policy_with_costs(
+                controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter
+            )
+            results[safety_filter] = r
+            print(_row("proportional", env_id, safety_filter, r), flush=True)
+        if args.policy:
+            from rcc_gym.agents import PolicyAgent
+
+            agent = PolicyAgent(gym.make(env_id), args.policy)
+            r = evaluate_policy_with_costs(
+                agent.model, env_id, args.episodes, EVAL_SEED_OFFSET, action_repeat=agent.action_repeat
+            )
+            print(_row(args.policy, env_id, "rcc", r), flush=True)
+            ours, theirs = np.array(r["successes"]), np.array(results["rcc"]["successes"])
             print(
-                f"| {env_id} | {safety_filter} | {r['success']:.2f} | {100 * r['distance']:.1f} cm "
-                f"| {r['violating_steps']} |",
-                flush=True,
+                f"\nepisodes solved by both: {int(np.sum(ours & theirs))}, by the policy only: "
+                f"{int(np.sum(ours & ~theirs))}, by the controller only: {int(np.sum(~ours & theirs))}, "
+                f"by neither: {int(np.sum(~ours & ~theirs))}"
             )
 
 

@@ -73,7 +73,9 @@ def evaluate_policy_with_costs(
         ``std_final_distance`` [m]; ``mean_return``; ``mean_episode_length``
         [control periods]; ``violations`` (periods that broke each limit, by
         kind, summed over all episodes); ``violating_steps`` (periods with any
-        violation); ``steps`` (control periods).
+        violation); ``steps`` (control periods); ``successes`` (one bool per
+        episode); ``mean_filter_p`` (mean scaling factor (26) of the filter's
+        steps, ``None`` without an rcc filter).
     """
     if not (isinstance(episodes, int) and episodes >= 1):
         raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
@@ -82,7 +84,7 @@ def evaluate_policy_with_costs(
         env = ActionRepeat(env, action_repeat)
     violations = dict.fromkeys(COST_KINDS, 0)
     successes, distances, returns, lengths = [], [], [], []
-    violating = 0
+    violating, p_sum, p_steps = 0, 0.0, 0
     try:
         for i in range(episodes):
             obs, info = env.reset(seed=seed + i)
@@ -95,6 +97,8 @@ def evaluate_policy_with_costs(
                 violating += bad
                 ret += float(reward)
                 length += periods
+                if "filter_p" in info:
+                    p_sum, p_steps = p_sum + info["filter_p"], p_steps + 1
                 done = terminated or truncated
             successes.append(bool(info["is_success"]))
             distances.append(float(info["distance"]))
@@ -112,4 +116,6 @@ def evaluate_policy_with_costs(
         "violations": violations,
         "violating_steps": violating,
         "steps": int(sum(lengths)),
+        "successes": successes,
+        "mean_filter_p": p_sum / p_steps if p_steps else None,
     }

@@ -137,6 +137,9 @@ def test_evaluate_policy_with_costs_is_seeded_and_counts() -> None:
     assert sum(a["violations"].values()) > 0  # a gain-10 controller breaks the raw arm's limits
     safe = evaluate_policy_with_costs(_TowardTarget(), ENV, 2, seed=3, safety_filter="rcc")
     assert sum(safe["violations"].values()) == 0
+    assert a["mean_filter_p"] is None and 0.0 < safe["mean_filter_p"] < 1.0  # the filter scaled some steps
+    for r in (a, safe):
+        assert len(r["successes"]) == 2 and r["success_rate"] == sum(r["successes"]) / 2
 
 
 def test_hyperparams_file_has_every_env_and_algo() -> None:
