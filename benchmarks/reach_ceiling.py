@@ -23,6 +23,7 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rcc_gym  # noqa: E402, F401
+from rcc_gym.control.displaced import DISPLACED_CHOICES  # noqa: E402
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
 from train.evaluate import evaluate_policy_with_costs  # noqa: E402
 
@@ -54,15 +55,20 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--gain", type=float, default=5.0, help="proportional gain [1/s]")
     parser.add_argument("--env", choices=IDS, default=None, help="one env only (default: all three)")
     parser.add_argument("--policy", default=None, help="a trained .zip to compare on the same episodes (rcc filter)")
+    parser.add_argument(
+        "--displaced", choices=DISPLACED_CHOICES, default=None, help="q_b of the rcc filter (default: the env's)"
+    )
     args = parser.parse_args(argv)
+    rcc_kwargs = {"filter_kwargs": {"displaced": args.displaced}} if args.displaced else {}
     print("| env | agent | filter | success | mean final distance | steps with a violation | mean p |")
     print("|---|---|---|---:|---:|---:|---:|")
     for env_id in (args.env,) if args.env else IDS:
         controller = Proportional(env_id, args.gain)
         results = {}
         for safety_filter in ("rcc", "none"):
+            kwargs = rcc_kwargs if safety_filter == "rcc" else {}
             r = evaluate_policy_with_costs(
-                controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter
+                controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter, **kwargs
             )
             results[safety_filter] = r
             print(_row("proportional", env_id, safety_filter, r), flush=True)
@@ -71,7 +77,7 @@ def main(argv: list[str] | None = None) -> None:
 
             agent = PolicyAgent(gym.make(env_id), args.policy)
             r = evaluate_policy_with_costs(
-                agent.model, env_id, args.episodes, EVAL_SEED_OFFSET, action_repeat=agent.action_repeat
+                agent.model, env_id, args.episodes, EVAL_SEED_OFFSET, action_repeat=agent.action_repeat, **rcc_kwargs
             )
             print(_row(args.policy, env_id, "rcc", r), flush=True)
             ours, theirs = np.array(r["successes"]), np.array(results["rcc"]["successes"])

@@ -32,7 +32,13 @@ import numpy as np
 
 from rcc_gym.control import kernels
 from rcc_gym.control.bounds import PositionForm, UVariant, joint_box, max_deceleration_velocity
-from rcc_gym.control.displaced import DisplacedChoice, displaced_velocity
+from rcc_gym.control.displaced import (
+    DISPLACED_CHOICES,
+    SELF_MOTION_DAMPING,
+    DisplacedChoice,
+    damped_centre_velocity,
+    displaced_velocity,
+)
 from rcc_gym.control.ivk import Task, normalised_weights, prioritized_ivk
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.control.obstacles import (
@@ -116,6 +122,17 @@ class FilterResult:
     iterations: int
 
 
+def _flat(x: np.ndarray, batch: tuple[int, ...], tail: int, dtype: type = np.float64) -> np.ndarray:
+    """``x`` broadcast to ``batch``, flattened to (size, *tail shape), C-contiguous and writeable.
+
+    One compiled signature serves every caller; one state gives a view.
+    """
+    if not batch and x.ndim == tail:
+        return np.require(x[None], dtype, ("C", "W"))
+    shape = x.shape[x.ndim - tail :]
+    return np.require(np.broadcast_to(x, batch + shape).reshape((math.prod(batch),) + shape), dtype, ("C", "W"))
+
+
 class RccFilter:
     r"""Constraint-compliant filter of the paper (Algorithm 2), configured once.
 
@@ -124,7 +141,12 @@ class RccFilter:
         dt: control period [s], ``0 < dt``.
         scheme: ``"displaced"`` (Algorithm 2, default) or ``"algorithm1"`` (the
             strawman: intuitive constraints, scaling from ``q(k)``).
-        displaced: ``q_b`` at the ``"centre"`` (20) or ``"max_deceleration"`` (21).
+        displaced: ``q_b`` at the ``"centre"`` (20), the ``"max_deceleration"``
+            (21), or the ``"damped_centre"``: the centre moved against the
+            arm's self-motion, so that a redundant arm whose end effector is
+            told to stand still comes to rest (this package's; operational
+            requests only, the centre for joint-velocity ones; see
+            :func:`~rcc_gym.control.displaced.damped_centre_velocity`).
         law: ``"hierarchy"`` (23) or ``"passive"`` (passive avoidance, ``ex_max``).
         h: operational saturation (22) [m/s], ``h > 0``.
         damping: IVK damping ``λ`` [task unit], ``λ > 0`` (see :mod:`rcc_gym.control.ivk`).
@@ -161,7 +183,7 @@ class RccFilter:
         if not isinstance(limits, JointLimits):
             raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
         _check_choice("scheme", scheme, ("displaced", "algorithm1"))
-        _check_choice("displaced", displaced, ("centre", "max_deceleration"))
+        _check_choice("displaced", displaced, DISPLACED_CHOICES)
         _check_choice("law", law, ("hierarchy", "passive"))
         _check_choice("variant", variant, ("U+", "U"))
         _check_choice("stop_test", stop_test, ("paper", "bound"))
@@ -182,6 +204,8 @@ class RccFilter:
         self.position_form: PositionForm = position_form
         self.stop_test: StopTest = stop_test
         self.backend: Backend = backend
+        # Speed [rad/s] a joint may shed per period moving up / down (damped_centre, compiled).
+        self._brake_rooms = (-limits.a_min * self.dt, limits.a_max * self.dt)
 
     @property
     def n(self) -> int:
@@ -264,7 +288,7 @@ class RccFilter:
         """
         self._check_state(q, v_prev)
         c = self.constraints(q, v_prev, obstacles)
-        v_b0 = self._displaced_velocity(c)
+        v_b0 = self._displaced_velocity(c, v_prev, jacobian)
         error = target - forward(q + v_b0 * self.dt)
         second = None
         if secondary is not None:
@@ -338,11 +362,7 @@ class RccFilter:
         n, k = self.n, c.row_limits.shape[-1]
 
         def flat(x: np.ndarray, tail: int, dtype: type = np.float64) -> np.ndarray:
-            # always C-contiguous and writeable: one compiled signature for every caller
-            if not batch and x.ndim == tail:  # one state: a view
-                return np.require(x[None], dtype, ("C", "W"))
-            shape = x.shape[x.ndim - tail :]
-            return np.require(np.broadcast_to(x, batch + shape).reshape((size,) + shape), dtype, ("C", "W"))
+            return _flat(x, batch, tail, dtype)
 
         box = flat(c.lower, 1), flat(c.upper, 1), flat(v_b0, 1), flat(c.v_dec, 1)
         obstacle = flat(c.rows, 2), flat(c.row_limits, 1), flat(c.inside, 1, np.bool_)
@@ -389,10 +409,23 @@ class RccFilter:
             iterations=int(iterations),
         )
 
-    def _displaced_velocity(self, c: Constraints) -> FloatArray:
+    def _displaced_velocity(
+        self, c: Constraints, v_prev: FloatArray | None = None, jacobian: FloatArray | None = None
+    ) -> FloatArray:
         if self.scheme == "algorithm1":
             return np.zeros(c.lower.shape)
-        return displaced_velocity(c.lower, c.upper, c.v_dec, self.displaced)
+        if self.displaced == "damped_centre" and jacobian is not None and v_prev is not None:
+            if self.backend == "numpy":
+                return damped_centre_velocity(c.lower, c.upper, v_prev, jacobian, self.limits, self.dt, self.damping)
+            batch = np.broadcast_shapes(c.lower.shape[:-1], v_prev.shape[:-1], jacobian.shape[:-2])
+            out = np.empty((math.prod(batch), self.n))
+            kernels.damped_centre_batch(
+                _flat(c.lower, batch, 1), _flat(c.upper, batch, 1), _flat(v_prev, batch, 1),
+                _flat(jacobian, batch, 2), *self._brake_rooms, self.damping**2, SELF_MOTION_DAMPING, out,
+            )  # fmt: skip
+            return out.reshape(batch + (self.n,))
+        choice = "centre" if self.displaced == "damped_centre" else self.displaced  # joint space: no self-motion
+        return displaced_velocity(c.lower, c.upper, c.v_dec, choice)
 
     @staticmethod
     def _rooms(c: Constraints, v_b0: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:

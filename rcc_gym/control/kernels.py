@@ -399,3 +399,53 @@ def scale_batch(
             b, v_b[b], ex, lower, upper, v_b0, v_dec, rows, row_limits, room, inside, displaced, tol,
             command, p_out, active_j, active_o, fallback, incompatible,
         )  # fmt: skip
+
+
+@nb.njit(**_JIT)
+def damped_centre_batch(
+    lower: np.ndarray,
+    upper: np.ndarray,
+    v_prev: np.ndarray,
+    jac: np.ndarray,
+    brake_pos: np.ndarray,
+    brake_neg: np.ndarray,
+    lam2: float,
+    beta: float,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``v_b0`` of :func:`rcc_gym.control.displaced.damped_centre_velocity` per batch element, into ``out`` (B, n).
+
+    ``brake_pos``/``brake_neg`` (n,): the speed [rad/s] a joint may shed in one
+    period when it moves in the positive/negative direction (``-a_min·dt``, ``a_max·dt``).
+    """
+    size, n = lower.shape
+    m = jac.shape[1]
+    w, y, g = np.empty(n), np.empty(m), np.empty((m, m))
+    for b in range(size):
+        top = 0.0
+        for i in range(n):
+            w[i] = max(upper[b, i] - lower[b, i], 0.0)
+            top = max(top, w[i])
+        for i in range(n):
+            w[i] = w[i] / top if top > 0.0 else 0.0
+        chol = _damped_gram_factor(jac[b], w, lam2, g)
+        for r in range(m):
+            s = 0.0
+            for j in range(n):
+                s += jac[b, r, j] * v_prev[b, j]
+            y[r] = s
+        _cho_solve_inplace(chol, y)
+        ratio = np.inf
+        for j in range(n):  # the self-motion z = v - W Jᵀ (J W Jᵀ + λ²I)⁻¹ J v, kept in out[b]
+            s = 0.0
+            for r in range(m):
+                s += jac[b, r, j] * y[r]
+            z = v_prev[b, j] - w[j] * s
+            out[b, j] = z
+            if z != 0.0:
+                ratio = min(ratio, (brake_pos[j] if z > 0.0 else brake_neg[j]) / abs(z))
+        kappa = min(1.0, beta * ratio)
+        for j in range(n):
+            quarter = 0.25 * max(upper[b, j] - lower[b, j], 0.0)
+            value = 0.5 * (lower[b, j] + upper[b, j]) - kappa * out[b, j]
+            out[b, j] = min(max(value, lower[b, j] + quarter), upper[b, j] - quarter)

@@ -29,7 +29,7 @@ from rcc_gym.errors import InvalidConfigError, InvalidStateError
 TOL = 1e-9
 """Slack [rad/s] (joint rows) or [m/s] (obstacle rows), as ``rcc_gym.control.BOX_TOLERANCE``."""
 
-DISPLACED = ("centre", "max_deceleration")
+DISPLACED = ("centre", "max_deceleration", "damped_centre")
 LAWS = ("hierarchy", "passive")
 
 # -- helpers --------------------------------------------------------------------------------
