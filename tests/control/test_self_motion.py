@@ -18,10 +18,9 @@ from rcc_gym.control.ivk import normalised_weights, weighted_solve
 from rcc_gym.envs import make_env
 
 DT = 0.01
-STEPS = 40  # 0.4 s
 
 
-def _hold_still(displaced: str, seed: int, speed: float = 0.5) -> tuple[np.ndarray, np.ndarray, float]:
+def _hold_still(displaced: str, seed: int, steps: int, speed: float = 0.5) -> tuple[np.ndarray, np.ndarray, float]:
     """Start with a self-motion of ``speed`` [rad/s] (largest joint), hold the end effector: (v0, v_end, drift [m])."""
     arm = make_env("7r", safety_filter=None)
     arm.reset(seed=seed)
@@ -33,7 +32,7 @@ def _hold_still(displaced: str, seed: int, speed: float = 0.5) -> tuple[np.ndarr
     hold = kin.forward(q)
     filt = RccFilter(arm.limits, DT, displaced=displaced)  # type: ignore[arg-type]
     v0 = v.copy()
-    for _ in range(STEPS):
+    for _ in range(steps):
         kin.update(arm.data, q)
         res = filt.operational(q, v, kin.ee_jacobian(arm.data), hold, kin.forward)
         assert not res.fallback and not res.incompatible
@@ -43,16 +42,16 @@ def _hold_still(displaced: str, seed: int, speed: float = 0.5) -> tuple[np.ndarr
 
 @pytest.mark.parametrize("seed", range(4))
 def test_damped_centre_brings_the_self_motion_to_rest(seed: int) -> None:
-    v0, v, drift = _hold_still("damped_centre", seed)
-    # The largest joint loses at least β·a·dt per period: 0.5 rad/s is gone in 10 periods.
+    # The largest joint loses β·a·dt = 0.05 rad/s per period: 0.5 rad/s is gone after 10 periods.
+    v0, v, drift = _hold_still("damped_centre", seed, steps=12)
     assert np.max(np.abs(v)) < 1e-6, v
     assert drift < 2e-3
 
 
 @pytest.mark.parametrize("seed", range(4))
 def test_at_the_centre_the_self_motion_goes_on(seed: int) -> None:
-    """The control: the paper's centre keeps most of the self-motion over the same 0.4 s."""
-    v0, v, drift = _hold_still("centre", seed)
+    """The control: the paper's centre keeps most of the self-motion, even over 0.4 s."""
+    v0, v, drift = _hold_still("centre", seed, steps=40)
     assert np.linalg.norm(v) > 0.5 * np.linalg.norm(v0), (v0, v)
     assert drift < 2e-3  # the end effector is held in both cases
 
