@@ -228,3 +228,15 @@ def test_bad_vec_env_or_action_repeat_is_named(tmp_path: Path, capsys: pytest.Ca
         main([*argv, "--hyperparams", *bad])
     assert bad[-1].split("=")[0] in capsys.readouterr().err
     assert not (tmp_path / "config.yml").exists()  # rejected before anything is written
+
+
+def test_reach_ceiling_runs_the_controller_through_the_chosen_filter(capsys: pytest.CaptureFixture) -> None:
+    from benchmarks.reach_ceiling import main as ceiling_main
+
+    ceiling_main(["--env", "RCC-7R-Reach-v0", "--episodes", "3", "--displaced", "damped_centre"])
+    rows = [line.split("|") for line in capsys.readouterr().out.splitlines() if line.startswith("| RCC-")]
+    by_filter = {row[3].strip(): row for row in rows}
+    assert set(by_filter) == {"rcc", "none"}
+    assert by_filter["rcc"][6].strip() == "0"  # steps with a violation, through the filter
+    with pytest.raises(SystemExit):
+        ceiling_main(["--displaced", "middle"])
