@@ -2,14 +2,18 @@
 
     python -m benchmarks.reach_ceiling [--episodes 100] [--gain 5]
     python -m benchmarks.reach_ceiling --env RCC-7R-Wall-v0 --policy runs/train/ppo-wall-rcc-s0/model.zip
+    python -m benchmarks.reach_ceiling --displaced damped_centre --max-episode-steps 1000
 
 A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, −1, 1)``
 (operational actions), on the episodes that ``python -m train`` evaluates on
 (seeds ``1_000_000 + i``), through the rcc filter and on the raw arm; per env:
 the success rate (final distance under 2 cm), the mean final distance, the
 steps that broke a limit and the filter's mean scaling factor ``p`` (26).
-With ``--policy``, a trained model is evaluated on the same episodes through
-the filter, and the episodes each of the two solves are compared.
+``--displaced`` picks the filter's ``q_b``; ``--max-episode-steps 1000``
+gives 10 s instead of 3 (a target the controller misses even then is one that
+its operational commands do not reach through the joint ranges from that
+start). With ``--policy``, a trained model is evaluated on the same episodes
+through the filter, and the episodes each of the two solves are compared.
 """
 
 from __future__ import annotations
@@ -58,15 +62,24 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--displaced", choices=DISPLACED_CHOICES, default=None, help="q_b of the rcc filter (default: the env's)"
     )
+    parser.add_argument(
+        "--max-episode-steps", type=int, default=None, help="episode length [steps of 0.01 s] (default: the env's 300)"
+    )
     args = parser.parse_args(argv)
     rcc_kwargs = {"filter_kwargs": {"displaced": args.displaced}} if args.displaced else {}
+    if args.max_episode_steps is not None:
+        if args.max_episode_steps < 1:
+            parser.error(f"--max-episode-steps must be >= 1, got {args.max_episode_steps}")
+        rcc_kwargs["max_episode_steps"] = args.max_episode_steps
     print("| env | agent | filter | success | mean final distance | steps with a violation | mean p |")
     print("|---|---|---|---:|---:|---:|---:|")
     for env_id in (args.env,) if args.env else IDS:
         controller = Proportional(env_id, args.gain)
         results = {}
         for safety_filter in ("rcc", "none"):
-            kwargs = rcc_kwargs if safety_filter == "rcc" else {}
+            kwargs = (
+                rcc_kwargs if safety_filter == "rcc" else {k: v for k, v in rcc_kwargs.items() if k != "filter_kwargs"}
+            )
             r = evaluate_policy_with_costs(
                 controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter, **kwargs
             )

@@ -36,6 +36,11 @@ sac:
 # 5-6k steps/s on this 2-core CPU with two runs side by side, against ~400 for
 # SAC, where each gradient step is the cost. 64 envs x 64 steps = 4096 samples
 # per update, 10 epochs of minibatches of 512 (80 gradient steps per update).
+# The reward gets a success bonus of 1 per step within 2 cm (success_bonus;
+# the success criterion is unchanged) and the learning rate decays linearly to 0:
+# on RCC-7R-Reach-v0 through the filter these two took the final success from
+# 0.24 to 0.86. With the filter, q_b is the damped centre (filter_kwargs; a raw
+# run ignores it), which stops the self-motion the actions cannot address.
 # Results of the 6 M-step runs (seed 0): README, "Reinforcement learning".
 ppo:
   RCC-3R-Reach-v0: &ppo
@@ -46,13 +51,16 @@ ppo:
     n_steps: 64           # per env: 4096 samples per update
     batch_size: 512
     n_epochs: 10
-    learning_rate: 3.0e-4
+    learning_rate: lin_3e-4
     gamma: 0.99
     gae_lambda: 0.95
     clip_range: 0.2
     ent_coef: 0.0
     max_grad_norm: 0.5
     policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]), log_std_init=-0.5)"
+    env_kwargs:
+      success_bonus: 1.0
+      filter_kwargs: {displaced: damped_centre}
   RCC-7R-Reach-v0:
     <<: *ppo
   RCC-7R-Wall-v0:
