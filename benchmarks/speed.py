@@ -151,16 +151,23 @@ def _stepper(env: gym.Env, rng: np.random.Generator, steps: int) -> Callable[[],
 
 def single_env_rates(seconds: float, repeats: int) -> dict[str, Any]:
     variants = {}
+    damped = {"filter_kwargs": {"displaced": "damped_centre"}}
     for env_id in IDS:
-        for filt in ("none", "rcc"):
-            env = gym.make(env_id, safety_filter=None if filt == "none" else filt)
+        for filt, kwargs in (("none", {"safety_filter": None}), ("rcc", {}), ("damped", damped)):
+            env = gym.make(env_id, **kwargs)
             env.reset(seed=0)
             variants[f"{env_id}|{filt}"] = _stepper(env, np.random.default_rng(0), 50)
     rates = _interleaved(variants, seconds, repeats)
     out: dict[str, Any] = {}
     for env_id in IDS:
-        raw, filt = rates[f"{env_id}|none"], rates[f"{env_id}|rcc"]
-        out[env_id] = {"raw_steps_per_s": raw, "rcc_steps_per_s": filt, "rcc_slowdown": raw["median"] / filt["median"]}
+        raw, filt, damp = (rates[f"{env_id}|{k}"] for k in ("none", "rcc", "damped"))
+        out[env_id] = {
+            "raw_steps_per_s": raw,
+            "rcc_steps_per_s": filt,
+            "rcc_damped_centre_steps_per_s": damp,
+            "rcc_slowdown": raw["median"] / filt["median"],
+            "damped_centre_cost": filt["median"] / damp["median"],
+        }
     return out
 
 
@@ -334,10 +341,15 @@ def markdown(results: dict[str, Any]) -> str:
             lines.append(f"| {name} | skipped: {r['skipped']} | |")
         else:
             lines.append(f"| {name} | {r['us_per_step']:.0f} | {r.get('ratio_to_rcc', float('nan')):.2f} |")
-    lines += ["", "### (b) one env, steps/s", "", "| id | raw | rcc | raw/rcc |", "|---|---:|---:|---:|"]
+    lines += ["", "### (b) one env, steps/s", ""]
+    lines += ["| id | raw | rcc | raw/rcc | rcc, damped centre | rcc/damped |", "|---|---:|---:|---:|---:|---:|"]
     for env_id, r in results["single"].items():
         raw, filt = r["raw_steps_per_s"]["median"], r["rcc_steps_per_s"]["median"]
-        lines.append(f"| {env_id} | {raw:,.0f} | {filt:,.0f} | {r['rcc_slowdown']:.1f} |")
+        damp = r["rcc_damped_centre_steps_per_s"]["median"]
+        lines.append(
+            f"| {env_id} | {raw:,.0f} | {filt:,.0f} | {r['rcc_slowdown']:.1f} | {damp:,.0f} "
+            f"| {r['damped_centre_cost']:.2f} |"
+        )
     lines += ["", "### (c) batched env (rcc filter), env-steps/s", ""]
     lines += [
         "| id | N | batched | numpy backend | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "

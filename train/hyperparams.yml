@@ -36,11 +36,12 @@ sac:
 # 5-6k steps/s on this 2-core CPU with two runs side by side, against ~400 for
 # SAC, where each gradient step is the cost. 64 envs x 64 steps = 4096 samples
 # per update, 10 epochs of minibatches of 512 (80 gradient steps per update).
-# The reward gets a success bonus of 1 per step within 2 cm (success_bonus;
-# the success criterion is unchanged) and the learning rate decays linearly to 0:
-# on RCC-7R-Reach-v0 through the filter these two took the final success from
-# 0.24 to 0.86. With the filter, q_b is the damped centre (filter_kwargs; a raw
-# run ignores it), which stops the self-motion the actions cannot address.
+# On the reach tasks the reward gets a success bonus of 1 per step within 2 cm
+# (success_bonus; the success criterion is unchanged) and the learning rate
+# decays linearly to 0: on RCC-7R-Reach-v0 through the filter these two took the
+# final success from 0.24 to 0.86. With the filter, q_b is the damped centre
+# (filter_kwargs; a raw run ignores it), which stops the self-motion that
+# operational actions cannot address.
 # Results of the 6 M-step runs (seed 0): README, "Reinforcement learning".
 ppo:
   RCC-3R-Reach-v0: &ppo
@@ -63,5 +64,8 @@ ppo:
       filter_kwargs: {displaced: damped_centre}
   RCC-7R-Reach-v0:
     <<: *ppo
-  RCC-7R-Wall-v0:
+  RCC-7R-Wall-v0:          # measured alternatives: README, "Reinforcement learning"
     <<: *ppo
+    learning_rate: 3.0e-4  # constant: 0.57 final success, against 0.25 with the decay
+    env_kwargs:            # and no success bonus (0.10 with it)
+      filter_kwargs: {displaced: damped_centre}

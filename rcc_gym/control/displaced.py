@@ -19,6 +19,7 @@ import numpy as np
 
 from rcc_gym.control.ivk import normalised_weights, weighted_solve
 from rcc_gym.control.limits import FloatArray, JointLimits
+from rcc_gym.errors import InvalidConfigError
 
 DisplacedChoice = Literal["centre", "max_deceleration", "damped_centre"]
 DISPLACED_CHOICES: tuple[str, ...] = ("centre", "max_deceleration", "damped_centre")
@@ -36,7 +37,9 @@ def displaced_velocity(lower: FloatArray, upper: FloatArray, v_dec: FloatArray, 
     """
     if choice == "centre":
         return 0.5 * (lower + upper)
-    return np.minimum(np.maximum(v_dec, lower), upper)
+    if choice == "max_deceleration":
+        return np.minimum(np.maximum(v_dec, lower), upper)
+    raise InvalidConfigError(f"choice must be 'centre' or 'max_deceleration', got {choice!r} (damped_centre_velocity)")
 
 
 def damped_centre_velocity(
