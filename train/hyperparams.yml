@@ -67,5 +67,5 @@ ppo:
   RCC-7R-Wall-v0:          # measured alternatives: README, "Reinforcement learning"
     <<: *ppo
     learning_rate: 3.0e-4  # constant: 0.57 final success, against 0.25 with the decay
-    env_kwargs:            # and no success bonus (0.10 with it)
+    env_kwargs:            # and no success bonus (0.10 with it on top of the decay)
       filter_kwargs: {displaced: damped_centre}

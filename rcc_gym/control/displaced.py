@@ -67,10 +67,14 @@ def damped_centre_velocity(
 
     with ``c`` the centre, ``w = upper - lower``, ``a_dec`` the deceleration
     limit on the side each ``z_i`` moves, and ``β`` = :data:`SELF_MOTION_DAMPING`:
-    the self-motion loses a fraction ``κ`` per period (at least ``β·a·dt``
-    [rad/s] off its largest joint), and every joint keeps a quarter of its
+    the self-motion loses a fraction ``κ`` per period (with equal limits,
+    ``β·a·dt`` [rad/s] off its largest joint), and every joint keeps a quarter of its
     interval free on either side for the task. Where the arm has no
     self-motion (``z = 0``: at rest, or not redundant) this is the centre.
+    An empty box (``lower > upper``) gives ``upper``; the filter then falls
+    back to ``v_dec`` whatever ``v_b0`` is. A joint pinned by the braking
+    (width 0) has weight 0, so its whole velocity counts in ``z`` and can set
+    ``κ`` (known; excluding such joints is left to a later version).
     Since ``J·z ≈ 0``, the move hardly changes ``X_b``, so the task is asked
     nearly the same motion.
 

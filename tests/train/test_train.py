@@ -230,10 +230,21 @@ def test_bad_vec_env_or_action_repeat_is_named(tmp_path: Path, capsys: pytest.Ca
     assert not (tmp_path / "config.yml").exists()  # rejected before anything is written
 
 
-def test_reach_ceiling_runs_the_controller_through_the_chosen_filter(capsys: pytest.CaptureFixture) -> None:
+def test_reach_ceiling_runs_the_controller_through_the_chosen_filter(
+    capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from benchmarks import reach_ceiling
     from benchmarks.reach_ceiling import main as ceiling_main
 
+    seen: list[dict] = []
+
+    def recording(*args, **kwargs):  # the real evaluation, with its env arguments noted
+        seen.append(kwargs)
+        return evaluate_policy_with_costs(*args, **kwargs)
+
+    monkeypatch.setattr(reach_ceiling, "evaluate_policy_with_costs", recording)
     ceiling_main(["--env", "RCC-7R-Reach-v0", "--episodes", "3", "--displaced", "damped_centre"])
+    assert [kw.get("filter_kwargs") for kw in seen] == [{"displaced": "damped_centre"}, None]  # rcc, then raw
     rows = [line.split("|") for line in capsys.readouterr().out.splitlines() if line.startswith("| RCC-")]
     by_filter = {row[3].strip(): row for row in rows}
     assert set(by_filter) == {"rcc", "none"}
