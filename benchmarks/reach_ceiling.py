@@ -66,20 +66,19 @@ def main(argv: list[str] | None = None) -> None:
         "--max-episode-steps", type=int, default=None, help="episode length [steps of 0.01 s] (default: the env's 300)"
     )
     args = parser.parse_args(argv)
-    rcc_kwargs = {"filter_kwargs": {"displaced": args.displaced}} if args.displaced else {}
+    episode_kwargs = {}  # both filters
     if args.max_episode_steps is not None:
         if args.max_episode_steps < 1:
             parser.error(f"--max-episode-steps must be >= 1, got {args.max_episode_steps}")
-        rcc_kwargs["max_episode_steps"] = args.max_episode_steps
+        episode_kwargs["max_episode_steps"] = args.max_episode_steps
+    rcc_kwargs = episode_kwargs | ({"filter_kwargs": {"displaced": args.displaced}} if args.displaced else {})
     print("| env | agent | filter | success | mean final distance | steps with a violation | mean p |")
     print("|---|---|---|---:|---:|---:|---:|")
     for env_id in (args.env,) if args.env else IDS:
         controller = Proportional(env_id, args.gain)
         results = {}
         for safety_filter in ("rcc", "none"):
-            kwargs = (
-                rcc_kwargs if safety_filter == "rcc" else {k: v for k, v in rcc_kwargs.items() if k != "filter_kwargs"}
-            )
+            kwargs = rcc_kwargs if safety_filter == "rcc" else episode_kwargs
             r = evaluate_policy_with_costs(
                 controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter, **kwargs
             )

@@ -95,8 +95,12 @@ def filter_times(states: list, repeats: int) -> dict[str, Any]:
     """Per-call time of each filter's ``command()`` on the same states."""
     wrappers: dict[str, Any] = {}
     out: dict[str, Any] = {}
-    variants = {"rcc": ("rcc", None), "rcc-numpy": ("rcc", {"backend": "numpy"}), "qp": ("qp", None)}
-    variants["mink"] = ("mink", None)
+    variants = {
+        "rcc": ("rcc", None),
+        "rcc-numpy": ("rcc", {"backend": "numpy"}),
+        "qp": ("qp", None),
+        "mink": ("mink", None),
+    }
     for name, (filter_name, filter_kwargs) in variants.items():
         try:
             wrapper = make_env("7r_wall", filter_name, filter_kwargs)

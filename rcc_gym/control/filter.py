@@ -323,7 +323,7 @@ class RccFilter:
         if v_des.shape != q.shape:
             raise InvalidStateError(f"v_des must have shape {q.shape}, got {v_des.shape}")
         c = self.constraints(q, v_prev, obstacles)
-        v_b0 = self._displaced_velocity(c)
+        v_b0 = self._displaced_velocity(c, v_prev)
         v_b = v_des - v_b0
         if self.backend == "compiled":
             result = self._compiled(c, v_b0, None, v_b=v_b)
@@ -409,12 +409,10 @@ class RccFilter:
             iterations=int(iterations),
         )
 
-    def _displaced_velocity(
-        self, c: Constraints, v_prev: FloatArray | None = None, jacobian: FloatArray | None = None
-    ) -> FloatArray:
+    def _displaced_velocity(self, c: Constraints, v_prev: FloatArray, jacobian: FloatArray | None = None) -> FloatArray:
         if self.scheme == "algorithm1":
             return np.zeros(c.lower.shape)
-        if self.displaced == "damped_centre" and jacobian is not None and v_prev is not None:
+        if self.displaced == "damped_centre" and jacobian is not None:  # operational requests give both
             if self.backend == "numpy":
                 return damped_centre_velocity(c.lower, c.upper, v_prev, jacobian, self.limits, self.dt, self.damping)
             batch = np.broadcast_shapes(c.lower.shape[:-1], v_prev.shape[:-1], jacobian.shape[:-2])
