@@ -71,10 +71,12 @@ def damped_centre_velocity(
     ``β·a·dt`` [rad/s] off its largest joint), and every joint keeps a quarter of its
     interval free on either side for the task. Where the arm has no
     self-motion (``z = 0``: at rest, or not redundant) this is the centre.
-    An empty box (``lower > upper``) gives ``upper``; the filter then falls
-    back to ``v_dec`` whatever ``v_b0`` is. A joint pinned by the braking
-    (width 0) has weight 0, so its whole velocity counts in ``z`` and can set
-    ``κ`` (known; excluding such joints is left to a later version).
+    ``z`` is the self-motion of the joints with room (``w > 0``): a joint
+    pinned by the braking (``w = 0``, weight 0 in the IVK) has ``z_i = 0``
+    and its velocity is left out of ``v(k-1)``, so it neither sets ``κ`` nor
+    drags the free joints off their null space. An empty box
+    (``lower > upper``) gives ``upper``; the filter then falls back to
+    ``v_dec`` whatever ``v_b0`` is.
     Since ``J·z ≈ 0``, the move hardly changes ``X_b``, so the task is asked
     nearly the same motion.
 
@@ -88,7 +90,8 @@ def damped_centre_velocity(
     """
     centre = 0.5 * (lower + upper)
     weights = normalised_weights(upper - lower)
-    z = v_prev - weighted_solve(jacobian, weights, damping, (jacobian @ v_prev[..., None])[..., 0])
+    free = np.where(weights > 0.0, v_prev, 0.0)  # pinned joints (no room) move as the box says
+    z = free - weighted_solve(jacobian, weights, damping, (jacobian @ free[..., None])[..., 0])
     room = np.where(z > 0.0, -limits.a_min, limits.a_max) * dt
     size = np.abs(z)
     ratio = np.divide(room, size, out=np.full_like(size, np.inf), where=size > 0.0)

@@ -429,10 +429,11 @@ def damped_centre_batch(
         for i in range(n):
             w[i] = w[i] / top if top > 0.0 else 0.0
         chol = _damped_gram_factor(jac[b], w, lam2, g)
-        for r in range(m):
+        for r in range(m):  # J v over the joints with room (a pinned joint, w = 0, is left out)
             s = 0.0
             for j in range(n):
-                s += jac[b, r, j] * v_prev[b, j]
+                if w[j] > 0.0:
+                    s += jac[b, r, j] * v_prev[b, j]
             y[r] = s
         _cho_solve_inplace(chol, y)
         ratio = np.inf
@@ -440,7 +441,7 @@ def damped_centre_batch(
             s = 0.0
             for r in range(m):
                 s += jac[b, r, j] * y[r]
-            z = v_prev[b, j] - w[j] * s
+            z = (v_prev[b, j] if w[j] > 0.0 else 0.0) - w[j] * s
             out[b, j] = z
             if z != 0.0:
                 ratio = min(ratio, (brake_pos[j] if z > 0.0 else brake_neg[j]) / abs(z))

@@ -93,3 +93,38 @@ def test_joint_velocity_requests_are_filtered_as_at_the_centre() -> None:
     a = RccFilter(lim, DT, displaced="damped_centre").joint_velocity(q, v_prev, v_des)
     b = RccFilter(lim, DT, displaced="centre").joint_velocity(q, v_prev, v_des)
     np.testing.assert_array_equal(a.command, b.command)
+
+
+def test_a_pinned_joint_neither_sets_the_damping_nor_drags_the_others() -> None:
+    """A joint with no room (width 0) is left out of the self-motion: the free joints' shift is the 6-joint one.
+
+    Without the exclusion, the pinned joint's 2 rad/s counts as self-motion: it cuts κ to a quarter
+    and shifts the free joints off their null space (the shift differs by ~0.04 rad/s).
+    """
+    from rcc_gym.control import kernels
+
+    rng = np.random.default_rng(3)
+    n, m = 7, 3
+    jac = rng.normal(size=(m, n))
+    lim = make_env("7r", safety_filter=None).limits
+    free = np.arange(1, n)
+    z = np.linalg.svd(jac[:, free])[2][-1]  # a self-motion of the six free joints
+    v_prev = np.concatenate([[2.0], 1.2 * z / np.max(np.abs(z))])  # joint 0 pinned at 2 rad/s
+    lower, upper = v_prev - 0.1, v_prev + 0.1
+    lower[0] = upper[0] = 2.0
+    expected = damped_centre_velocity(lower[free], upper[free], v_prev[free], jac[:, free], _sub(lim, free), DT, 1e-3)
+    got = damped_centre_velocity(lower, upper, v_prev, jac, lim, DT, 1e-3)
+    np.testing.assert_allclose(got[free], expected, atol=1e-9)
+    assert got[0] == 2.0
+    out = np.empty((1, n))
+    kernels.damped_centre_batch(
+        lower[None], upper[None], v_prev[None], jac[None], -lim.a_min * DT, lim.a_max * DT, 1e-6,
+        SELF_MOTION_DAMPING, out,
+    )  # fmt: skip
+    np.testing.assert_allclose(out[0], got, atol=1e-9)
+
+
+def _sub(lim, joints):  # noqa: ANN001, ANN202 - the limits of some joints only
+    from rcc_gym.control import JointLimits
+
+    return JointLimits(*(getattr(lim, k)[joints] for k in ("q_min", "q_max", "v_min", "v_max", "a_min", "a_max")))
