@@ -14,7 +14,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from rcc_gym.agents import PaperOperator, make_agent
+from rcc_gym.agents import PaperOperator, make_agent, training_env_options
 from rcc_gym.control import JointLimits
 from rcc_gym.envs.reach import COST_KINDS, ArmReachEnv
 from rcc_gym.wrappers.base import CommandFilter
@@ -109,7 +109,14 @@ def filter_timer(env: gym.Env) -> CommandFilter | None:
 def evaluate(
     env_id: str, filter_name: str, agent_name: str, episodes: int, seed: int = 0, **env_kwargs: Any
 ) -> dict[str, Any]:
-    """One row of the evaluation table: ``episodes`` seeded episodes of one (env, filter, agent)."""
+    """One row of the evaluation table: ``episodes`` seeded episodes of one (env, filter, agent).
+
+    A policy (``.zip``) runs with its training run's action type and, through
+    the filter it was trained with, that filter's options
+    (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override them.
+    """
+    if agent_name.endswith(".zip") and Path(agent_name).is_file():
+        env_kwargs = training_env_options(agent_name, filter_name) | env_kwargs
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
     steps, final_distance, tracking = 0, [], []
     violations = dict.fromkeys(COST_KINDS, 0)

@@ -36,7 +36,7 @@ import rcc_gym
 from rcc_gym.envs import COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
-from train.hyperparams import ALGOS, load_hyperparams, parse_overrides, to_algo_kwargs
+from train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
 
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` (training envs use ``seed + rank``)."""
@@ -91,6 +91,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import configure
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from rcc_gym.agents.normalization import ObservationNormalizer
 
     from rcc_gym.envs.sb3 import make_sb3_vec_env
     from train.callbacks import CostEvalCallback, ViolationCounter
@@ -125,6 +128,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     env_kwargs |= block.get("env_kwargs") or {}
     algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
     algo_kwargs = to_algo_kwargs(algo_cls, block)
+    normalize = parse_normalize(block)
     for old in ("tb", "checkpoints"):  # outputs of an overwritten run, not to be mixed with this one's
         shutil.rmtree(out / old, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
@@ -140,10 +144,16 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         if action_repeat > 1:
             repeat_kwargs = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": action_repeat}}
         venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
+    if normalize is not None:
+        venv = VecNormalize(venv, **normalize)
     model = algo_cls(
         block.get("policy", "MlpPolicy"), venv, seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs
     )
-    model.action_repeat = action_repeat  # saved in the .zip: PolicyAgent holds each action as long
+    # Saved in the .zip: PolicyAgent holds each action as long, and scales observations as in training.
+    model.action_repeat = action_repeat
+    if normalize is not None and venv.norm_obs:
+        model.observation_normalizer = ObservationNormalizer(venv.obs_rms, venv.clip_obs, venv.epsilon)
+    model.training_env_kwargs = env_kwargs
     model.set_logger(configure(str(out / "tb"), (["stdout"] if args.verbose else []) + ["tensorboard", "csv"]))
 
     record = {"env": args.env, "algo": args.algo, "safety_filter": args.safety_filter, "seed": args.seed}

@@ -8,6 +8,7 @@ import gymnasium as gym
 import numpy as np
 
 import rcc_gym  # noqa: F401  (registers the env ids)
+from rcc_gym.agents.normalization import predict
 from rcc_gym.envs import COST_KINDS
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
@@ -59,7 +60,8 @@ def evaluate_policy_with_costs(
     same starts and targets for every model.
 
     Args:
-        model: an SB3 model (or anything with its ``predict``).
+        model: an SB3 model (or anything with its ``predict``); one trained with
+            ``normalize`` scales the observations itself (:mod:`rcc_gym.agents.normalization`).
         env_id: a registered env id, e.g. ``"RCC-3R-Reach-v0"``.
         episodes: number of episodes, >= 1.
         seed: seed of the first episode.
@@ -90,7 +92,7 @@ def evaluate_policy_with_costs(
             obs, info = env.reset(seed=seed + i)
             done, ret, length = False, 0.0, 0
             while not done:
-                action, _ = model.predict(obs, deterministic=deterministic)
+                action = predict(model, obs, deterministic)
                 obs, reward, terminated, truncated, info = env.step(action)
                 count_costs(violations, info)
                 periods, bad = control_steps(info)

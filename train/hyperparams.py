@@ -14,6 +14,10 @@ key                       meaning
 ``action_repeat``         control periods per agent decision (``ActionRepeat``; default 1)
 ``vec_env``               ``dummy`` (SB3's ``DummyVecEnv`` of single envs, default) or
                           ``batched`` (one :class:`~rcc_gym.envs.vector.ArmReachVectorEnv`)
+``normalize``             ``true``: train behind SB3's ``VecNormalize`` (running scaling of
+                          observations and returns), or its options as a mapping or a
+                          ``"dict(norm_obs=True, norm_reward=False)"`` string; ``gamma``
+                          is the block's. Default ``false``.
 ========================  ==========================================================
 
 Values in zoo notation are converted: ``policy_kwargs`` may be a string such
@@ -38,7 +42,7 @@ from rcc_gym.errors import InvalidConfigError
 ALGOS = ("ppo", "sac")
 """Algorithms this package trains."""
 
-OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat", "vec_env")
+OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat", "vec_env", "normalize")
 """Keys of a block that are not passed to the algorithm's constructor."""
 
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
@@ -118,6 +122,35 @@ def to_algo_kwargs(algo_cls: type, block: dict[str, Any]) -> dict[str, Any]:
             value = tuple(value)
         kwargs[key] = value
     return kwargs
+
+
+def parse_normalize(block: dict[str, Any]) -> dict[str, Any] | None:
+    """``VecNormalize`` keyword arguments of a block's ``normalize`` key, or ``None`` (no normalisation).
+
+    Raises:
+        HyperparamsError: a value that is not a bool or a mapping, or an option ``VecNormalize`` lacks.
+    """
+    value = block.get("normalize", False)
+    if value is None or value is False:
+        return None
+    if value is True:
+        options: Any = {}
+    elif isinstance(value, str):
+        try:
+            options = _literal(ast.parse(value, mode="eval").body, value)
+        except SyntaxError as exc:
+            raise HyperparamsError(f"normalize: cannot parse {value!r}: {exc.msg}") from exc
+    else:
+        options = value
+    if not isinstance(options, dict):
+        raise HyperparamsError(f"normalize must be true, false or a mapping of VecNormalize options, got {value!r}")
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    accepted = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv", "gamma"}
+    unknown = sorted(set(options) - accepted)
+    if unknown:
+        raise HyperparamsError(f"normalize: VecNormalize has no option {unknown}; allowed: {sorted(accepted)}")
+    return {"gamma": block.get("gamma", 0.99), **options}
 
 
 def parse_schedule(key: str, value: Any) -> Any:

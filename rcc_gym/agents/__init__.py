@@ -13,6 +13,7 @@ from rcc_gym.agents.operators import (
     PolicyAgent,
     RandomOperator,
     RecklessOperator,
+    training_env_options,
 )
 from rcc_gym.agents.paper import PaperOperator
 from rcc_gym.errors import InvalidConfigError
@@ -47,4 +48,5 @@ __all__ = [
     "RandomOperator",
     "RecklessOperator",
     "make_agent",
+    "training_env_options",
 ]

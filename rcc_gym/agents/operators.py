@@ -13,6 +13,7 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rcc_gym.agents.normalization import predict
 from rcc_gym.envs.reach import ArmReachEnv
 
 
@@ -126,7 +127,8 @@ class PolicyAgent:
 
     A model trained with ``action_repeat = k`` (``python -m train`` saves it in
     the ``.zip``) is asked for an action every ``k`` control periods, and its
-    action is held in between, as in training.
+    action is held in between, as in training; one trained with ``normalize``
+    scales its observations as in training (:mod:`rcc_gym.agents.normalization`).
     """
 
     name = "policy"
@@ -154,7 +156,24 @@ class PolicyAgent:
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if self._held is None or self._age >= self.action_repeat:
-            action, _ = self.model.predict(obs, deterministic=True)
+            action = predict(self.model, obs)
             self._held, self._age = np.asarray(action, dtype=np.float32), 0
         self._age += 1
         return self._held.copy()
+
+
+def training_env_options(path: str, safety_filter: str) -> dict[str, Any]:
+    """``gym.make`` options of the training run (``python -m train``) that an evaluation of its policy shares.
+
+    The action type, and the filter options (``filter_kwargs``: the recipe's
+    ``q_b`` choice, say) when ``safety_filter`` is the filter it was trained
+    through. Empty for a model that ``python -m train`` did not save.
+    """
+    from stable_baselines3.common.save_util import load_from_zip_file
+
+    data, _, _ = load_from_zip_file(path, device="cpu")
+    trained = (data or {}).get("training_env_kwargs") or {}
+    options = {"action_type": trained["action_type"]} if "action_type" in trained else {}
+    if trained.get("safety_filter") == safety_filter and trained.get("filter_kwargs"):
+        options["filter_kwargs"] = dict(trained["filter_kwargs"])
+    return options

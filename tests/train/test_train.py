@@ -251,3 +251,40 @@ def test_reach_ceiling_runs_the_controller_through_the_chosen_filter(
     assert by_filter["rcc"][6].strip() == "0"  # steps with a violation, through the filter
     with pytest.raises(SystemExit):
         ceiling_main(["--displaced", "middle"])
+
+
+def test_normalized_run_carries_its_observation_scaling_and_filter_options(tmp_path: Path) -> None:
+    """``normalize`` trains behind VecNormalize; the .zip alone replays the policy as trained."""
+    import gymnasium as gym
+
+    from rcc_gym.agents import PolicyAgent, training_env_options
+
+    argv = ["--algo", "ppo", "--env", ENV, "--timesteps", "512", "--seed", "0", "--out", str(tmp_path)]
+    argv += ["--eval-freq", "512", "--eval-episodes", "1", "--final-eval-episodes", "1", "--no-progress-bar"]
+    argv += ["--hyperparams", "policy_kwargs=dict(net_arch=[32, 32])", *FAST["ppo"], "normalize=true"]
+    argv += ["env_kwargs={'filter_kwargs': {'displaced': 'damped_centre'}}"]
+    assert main(argv) == 0
+    model = PPO.load(tmp_path / "model.zip", device="cpu")
+    scale = model.observation_normalizer
+    assert np.all(scale.rms.var > 0) and np.any(np.abs(scale.rms.mean) > 1e-3)  # statistics of the training steps
+    env = gym.make(ENV)
+    obs, _ = env.reset(seed=0)
+    agent = PolicyAgent(env, str(tmp_path / "model.zip"))
+    expected, _ = model.predict(scale(obs), deterministic=True)
+    np.testing.assert_array_equal(agent(obs), expected)
+    unscaled, _ = model.predict(obs, deterministic=True)
+    assert not np.allclose(expected, unscaled)  # the scaling matters: replaying without it is another policy
+    assert training_env_options(str(tmp_path / "model.zip"), "rcc") == {
+        "action_type": "operational",
+        "filter_kwargs": {"displaced": "damped_centre"},
+    }
+    assert training_env_options(str(tmp_path / "model.zip"), "clip") == {"action_type": "operational"}
+
+
+@pytest.mark.parametrize("bad", ["normalize=3", "normalize=dict(norm_obz=True)", "normalize={gamma: 0.5}"])
+def test_bad_normalize_is_named(tmp_path: Path, capsys: pytest.CaptureFixture, bad: str) -> None:
+    argv = ["--algo", "ppo", "--env", ENV, "--timesteps", "10", "--out", str(tmp_path), "--no-progress-bar"]
+    with pytest.raises(SystemExit):
+        main([*argv, "--hyperparams", bad])
+    assert "normalize" in capsys.readouterr().err
+    assert not (tmp_path / "config.yml").exists()
