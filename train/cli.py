@@ -94,7 +94,6 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from stable_baselines3.common.vec_env import VecNormalize
 
     from rcc_gym.agents.normalization import ObservationNormalizer
-
     from rcc_gym.envs.sb3 import make_sb3_vec_env
     from train.callbacks import CostEvalCallback, ViolationCounter
 
