@@ -12,14 +12,21 @@ steps that broke a limit and the filter's mean scaling factor ``p`` (26).
 ``--displaced`` picks the filter's ``q_b``; ``--max-episode-steps 1000``
 gives 10 s instead of 3 (a target the controller misses even then is one that
 its operational commands do not reach through the joint ranges from that
-start). With ``--policy``, a trained model is evaluated on the same episodes
-through the filter, and the episodes each of the two solves are compared.
+start). A second row per filter, ``joint-space``, drives the joints straight
+at the configuration the target was drawn from (an oracle: joint-velocity
+actions ``a = clip(gain·(q* − q)/v_max)``, ``q*`` from
+``env.unwrapped.target_configuration``): it shows whether a path exists that
+the filter lets through in the episode. With ``--policy``, a trained model is
+evaluated on the same episodes through the filter (with its training run's
+action type), and the episodes each solves and the operational controller
+solves are compared.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+from typing import Any
 
 os.environ.setdefault("MUJOCO_GL", "egl")
 
@@ -27,7 +34,10 @@ import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rcc_gym  # noqa: E402, F401
+from rcc_gym.agents import Operator, PolicyAgent, training_env_options  # noqa: E402
 from rcc_gym.control.displaced import DISPLACED_CHOICES  # noqa: E402
+from rcc_gym.errors import InvalidConfigError  # noqa: E402
+from rcc_gym.evaluation import run_episode  # noqa: E402
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
 from train.evaluate import evaluate_policy_with_costs  # noqa: E402
 
@@ -43,6 +53,41 @@ class Proportional:
 
     def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
         return np.clip(self.scale * obs[-self.m :], -1.0, 1.0), None
+
+
+class JointSpaceOracle(Operator):
+    """Joint-velocity actions toward the target's configuration, ``a = clip(gain·(q* − q)/v_max, −1, 1)``."""
+
+    name = "joint-space"
+
+    def __init__(self, env: gym.Env, gain: float) -> None:
+        super().__init__(env)
+        if self.arm.action_type != "joint_velocity":
+            raise InvalidConfigError(
+                f"the joint-space oracle needs action_type='joint_velocity', got {self.arm.action_type!r}"
+            )
+        self.gain = gain
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        step = self.gain * (self.arm.target_configuration - self.arm.q)
+        lim = self.arm.limits
+        return np.clip(np.where(step > 0.0, step / lim.v_max, -step / lim.v_min), -1.0, 1.0).astype(np.float32)
+
+
+def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: Any) -> dict[str, Any]:
+    """:class:`JointSpaceOracle` on the evaluation episodes: the entries of a table row."""
+    env = gym.make(env_id, action_type="joint_velocity", **env_kwargs)
+    oracle = JointSpaceOracle(env, gain)
+    records = [run_episode(env, oracle, seed=EVAL_SEED_OFFSET + i) for i in range(episodes)]
+    env.close()
+    p = np.concatenate([r.p for r in records])
+    return {
+        "success_rate": float(np.mean([r.success[-1] for r in records])),
+        "mean_final_distance": float(np.mean([np.linalg.norm(r.ee[-1] - r.target[-1]) for r in records])),
+        "violating_steps": int(sum(np.count_nonzero(r.costs.any(axis=1)) for r in records)),
+        "mean_filter_p": None if np.all(np.isnan(p)) else float(np.nanmean(p)),
+        "successes": [bool(r.success[-1]) for r in records],
+    }
 
 
 def _row(name: str, env_id: str, safety_filter: str, r: dict) -> str:
@@ -84,12 +129,18 @@ def main(argv: list[str] | None = None) -> None:
             )
             results[safety_filter] = r
             print(_row("proportional", env_id, safety_filter, r), flush=True)
+            oracle = joint_space_ceiling(env_id, args.episodes, args.gain, safety_filter=safety_filter, **kwargs)
+            print(_row("joint-space", env_id, safety_filter, oracle), flush=True)
         if args.policy:
-            from rcc_gym.agents import PolicyAgent
-
             agent = PolicyAgent(gym.make(env_id), args.policy)
+            trained = training_env_options(args.policy, "rcc")
             r = evaluate_policy_with_costs(
-                agent.model, env_id, args.episodes, EVAL_SEED_OFFSET, action_repeat=agent.action_repeat, **rcc_kwargs
+                agent.model,
+                env_id,
+                args.episodes,
+                EVAL_SEED_OFFSET,
+                action_repeat=agent.action_repeat,
+                **(trained | rcc_kwargs),
             )
             print(_row(args.policy, env_id, "rcc", r), flush=True)
             ours, theirs = np.array(r["successes"]), np.array(results["rcc"]["successes"])

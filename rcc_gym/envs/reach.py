@@ -48,8 +48,9 @@ Starting state
     At rest, joint positions uniform in the inner ``1 - 2·start_margin`` of
     every range, every link at least ``clearance`` from obstacles. The target
     is the end effector of another such configuration (so it is reachable
-    without collision), seeded from ``np_random``. ``reset(options={"q": ...,
-    "target": ...})`` sets either explicitly.
+    without collision; that configuration is ``env.unwrapped.target_configuration``),
+    seeded from ``np_random``. ``reset(options={"q": ..., "target": ...})``
+    sets either explicitly.
 
 Episode end
     Truncation at ``max_episode_steps`` (300 at registration, 3 s);
@@ -186,6 +187,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         self.q = np.zeros(self.n)
         self.v = np.zeros(self.n)
         self.target = np.zeros(self.m)
+        self.target_configuration: FloatArray | None = None
+        """Joint positions [rad] whose end effector is the target, when ``reset`` drew it; else ``None``."""
         self._totals = dict.fromkeys(COST_KINDS, 0.0)
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
@@ -204,8 +207,10 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         )
         if "target" in options:
             target = self._check_vector("options['target']", options["target"], self.m)
+            self.target_configuration = None
         else:
-            target = self.kinematics.forward(self.free_configuration(self.np_random))
+            self.target_configuration = self.free_configuration(self.np_random)
+            target = self.kinematics.forward(self.target_configuration)
         self.q, self.v, self.target = q.copy(), np.zeros(self.n), target.copy()
         self._totals = dict.fromkeys(COST_KINDS, 0.0)
         self.kinematics.update(self.data, self.q)
@@ -333,6 +338,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def set_target(self, target: FloatArray) -> None:
         """Move the target [m] (task coordinates)."""
         self.target = self._check_vector("target", target, self.m, state=True).copy()
+        self.target_configuration = None
         self._show_target()
 
     # -- helpers ------------------------------------------------------------------------
