@@ -133,3 +133,17 @@ def test_link_in_the_wall_can_be_driven_out() -> None:
     back[1] = -1.0  # pitch back, away from the wall
     collisions = [env.step(back)[-1]["cost_collision"] for _ in range(100)]
     assert not any(collisions[50:])
+
+
+@pytest.mark.parametrize("env_id", BUILTIN_IDS)
+def test_target_configuration_is_where_the_target_came_from(env_id: str) -> None:
+    env = make(env_id)
+    env.reset(seed=3)
+    arm = env.unwrapped
+    q_star = arm.target_configuration
+    np.testing.assert_allclose(arm.kinematics.forward(q_star), arm.target, atol=1e-12)
+    assert np.all(q_star >= arm.limits.q_min) and np.all(q_star <= arm.limits.q_max)
+    arm.set_target(arm.target + 0.01)  # no longer that configuration's end effector
+    assert arm.target_configuration is None
+    env.reset(seed=3, options={"target": arm.target})
+    assert arm.target_configuration is None

@@ -288,3 +288,16 @@ def test_bad_normalize_is_named(tmp_path: Path, capsys: pytest.CaptureFixture, b
         main([*argv, "--hyperparams", bad])
     assert "normalize" in capsys.readouterr().err
     assert not (tmp_path / "config.yml").exists()
+
+
+def test_joint_space_oracle_reaches_through_the_filter() -> None:
+    """A joint-space path exists and the filter lets it through; the oracle needs joint-velocity actions."""
+    import gymnasium as gym
+
+    from benchmarks.reach_ceiling import JointSpaceOracle, joint_space_ceiling
+    from rcc_gym.errors import InvalidConfigError
+
+    r = joint_space_ceiling("RCC-3R-Reach-v0", 3, 3.0)
+    assert r["success_rate"] == 1.0 and r["violating_steps"] == 0 and r["mean_filter_p"] is not None
+    with pytest.raises(InvalidConfigError, match="action_type"):
+        JointSpaceOracle(gym.make("RCC-3R-Reach-v0"), 3.0)
