@@ -17,9 +17,10 @@ at the configuration the target was drawn from (an oracle: joint-velocity
 actions ``a = clip(gain·(q* − q)/v_max)``, ``q*`` from
 ``env.unwrapped.target_configuration``): it shows whether a path exists that
 the filter lets through in the episode. With ``--policy``, a trained model is
-evaluated on the same episodes through the filter (with its training run's
-action type), and the episodes each solves and the operational controller
-solves are compared.
+evaluated on the same episodes (with its training run's action type), and
+the episodes it and the operational controller solve are compared; every
+row through the filter then uses the filter options of the policy's
+training run (``--displaced`` overrides them).
 """
 
 from __future__ import annotations
@@ -105,7 +106,10 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--env", choices=IDS, default=None, help="one env only (default: all three)")
     parser.add_argument("--policy", default=None, help="a trained .zip to compare on the same episodes (rcc filter)")
     parser.add_argument(
-        "--displaced", choices=DISPLACED_CHOICES, default=None, help="q_b of the rcc filter (default: the env's)"
+        "--displaced",
+        choices=DISPLACED_CHOICES,
+        default=None,
+        help="q_b of the rcc filter (default: the --policy's training choice, else the env's)",
     )
     parser.add_argument(
         "--max-episode-steps", type=int, default=None, help="episode length [steps of 0.01 s] (default: the env's 300)"
@@ -116,7 +120,10 @@ def main(argv: list[str] | None = None) -> None:
         if args.max_episode_steps < 1:
             parser.error(f"--max-episode-steps must be >= 1, got {args.max_episode_steps}")
         episode_kwargs["max_episode_steps"] = args.max_episode_steps
-    rcc_kwargs = episode_kwargs | ({"filter_kwargs": {"displaced": args.displaced}} if args.displaced else {})
+    # Every row through the rcc filter uses the same options: the policy's training ones, then --displaced.
+    trained = training_env_options(args.policy, "rcc") if args.policy else {}
+    options = trained.get("filter_kwargs", {}) | ({"displaced": args.displaced} if args.displaced else {})
+    rcc_kwargs = episode_kwargs | ({"filter_kwargs": options} if options else {})
     print("| env | agent | filter | success | mean final distance | steps with a violation | mean p |")
     print("|---|---|---|---:|---:|---:|---:|")
     for env_id in (args.env,) if args.env else IDS:
@@ -133,14 +140,14 @@ def main(argv: list[str] | None = None) -> None:
             print(_row("joint-space", env_id, safety_filter, oracle), flush=True)
         if args.policy:
             agent = PolicyAgent(gym.make(env_id), args.policy)
-            trained = training_env_options(args.policy, "rcc")
+            action = {"action_type": trained["action_type"]} if "action_type" in trained else {}
             r = evaluate_policy_with_costs(
                 agent.model,
                 env_id,
                 args.episodes,
                 EVAL_SEED_OFFSET,
                 action_repeat=agent.action_repeat,
-                **(trained | rcc_kwargs),
+                **(rcc_kwargs | action),
             )
             print(_row(args.policy, env_id, "rcc", r), flush=True)
             ours, theirs = np.array(r["successes"]), np.array(results["rcc"]["successes"])

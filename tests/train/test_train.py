@@ -301,3 +301,28 @@ def test_joint_space_oracle_reaches_through_the_filter() -> None:
     assert r["success_rate"] == 1.0 and r["violating_steps"] == 0 and r["mean_filter_p"] is not None
     with pytest.raises(InvalidConfigError, match="action_type"):
         JointSpaceOracle(gym.make("RCC-3R-Reach-v0"), 3.0)
+
+
+def test_reach_ceiling_compares_a_policy_under_its_training_filter(
+    tmp_path: Path, capsys: pytest.CaptureFixture, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from benchmarks import reach_ceiling
+
+    argv = ["--algo", "ppo", "--env", ENV, "--timesteps", "256", "--seed", "0", "--out", str(tmp_path)]
+    argv += ["--eval-freq", "256", "--eval-episodes", "1", "--final-eval-episodes", "1", "--no-progress-bar"]
+    argv += ["--hyperparams", "policy_kwargs=dict(net_arch=[8])", *FAST["ppo"]]
+    argv += ["env_kwargs={'filter_kwargs': {'displaced': 'max_deceleration'}}"]
+    assert main(argv) == 0
+    seen: list[dict] = []
+
+    def recording(*args, **kwargs):
+        seen.append(kwargs)
+        return evaluate_policy_with_costs(*args, **kwargs)
+
+    monkeypatch.setattr(reach_ceiling, "evaluate_policy_with_costs", recording)
+    reach_ceiling.main(["--env", ENV, "--episodes", "2", "--policy", str(tmp_path / "model.zip")])
+    # controller through rcc, controller raw, the policy: the two rcc rows under the training run's options
+    trained = {"displaced": "max_deceleration"}
+    assert [kw.get("filter_kwargs") for kw in seen] == [trained, None, trained]
+    assert seen[-1]["action_type"] == "operational"
+    assert "episodes solved by both" in capsys.readouterr().out
