@@ -39,7 +39,7 @@ sac:
 # On the reach tasks the reward gets a success bonus of 1 per step within 2 cm
 # (success_bonus; the success criterion is unchanged) and the learning rate
 # decays linearly to 0: on RCC-7R-Reach-v0 through the filter these two took the
-# final success from 0.24 to 0.86. With the filter, q_b is the damped centre
+# final success from 0.24 to 0.86. At the wall the bonus is 0.1 and the rate constant. With the filter, q_b is the damped centre
 # (filter_kwargs; a raw run ignores it), which stops the self-motion that
 # operational actions cannot address.
 # Results of the 6 M-step runs (seed 0): README, "Reinforcement learning".
@@ -66,6 +66,7 @@ ppo:
     <<: *ppo
   RCC-7R-Wall-v0:          # measured alternatives: README, "Reinforcement learning"
     <<: *ppo
-    learning_rate: 3.0e-4  # constant: 0.57 final success, against 0.25 with the decay
-    env_kwargs:            # and no success bonus (0.10 with it on top of the decay)
+    learning_rate: 3.0e-4  # constant: the decay measured worse here (0.25 against 0.57)
+    env_kwargs:            # a bonus of 0.1: 0.66 and 0.73 (seeds 0, 1), against 0.51 and 0.44 without
+      success_bonus: 0.1
       filter_kwargs: {displaced: damped_centre}
