@@ -14,9 +14,10 @@ gives 10 s instead of 3 (a target the controller misses even then is one that
 its operational commands do not reach through the joint ranges from that
 start). A second row per filter, ``joint-space``, drives the joints straight
 at the configuration the target was drawn from (an oracle: joint-velocity
-actions ``a = clip(gain·(q* − q)/v_max)``, ``q*`` from
-``env.unwrapped.target_configuration``): it shows whether a path exists that
-the filter lets through in the episode. With ``--policy``, a trained model is
+actions ``a = clip(gain·(q* − q)/v_max)``, ``v_min`` for negative steps,
+``q*`` from ``env.unwrapped.target_configuration``): where it succeeds, a
+path exists that the filter lets through in the episode (where it fails,
+the straight joint path may just run into the wall). With ``--policy``, a trained model is
 evaluated on the same episodes (with its training run's action type), and
 the episodes it and the operational controller solve are compared; every
 row through the filter then uses the filter options of the policy's
@@ -57,7 +58,10 @@ class Proportional:
 
 
 class JointSpaceOracle(Operator):
-    """Joint-velocity actions toward the target's configuration, ``a = clip(gain·(q* − q)/v_max, −1, 1)``."""
+    """Joint-velocity actions toward the target's configuration, ``a = clip(gain·(q* − q)/v_max, −1, 1)``.
+
+    ``v_max`` is ``-v_min`` where the step is negative, as the env maps joint-velocity actions.
+    """
 
     name = "joint-space"
 
@@ -70,6 +74,8 @@ class JointSpaceOracle(Operator):
         self.gain = gain
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
+        if self.arm.target_configuration is None:
+            raise InvalidConfigError("the oracle needs a target drawn by reset (env.unwrapped.target_configuration)")
         step = self.gain * (self.arm.target_configuration - self.arm.q)
         lim = self.arm.limits
         return np.clip(np.where(step > 0.0, step / lim.v_max, -step / lim.v_min), -1.0, 1.0).astype(np.float32)
@@ -140,14 +146,14 @@ def main(argv: list[str] | None = None) -> None:
             print(_row("joint-space", env_id, safety_filter, oracle), flush=True)
         if args.policy:
             agent = PolicyAgent(gym.make(env_id), args.policy)
-            action = {"action_type": trained["action_type"]} if "action_type" in trained else {}
+            action_kwargs = {"action_type": trained["action_type"]} if "action_type" in trained else {}
             r = evaluate_policy_with_costs(
                 agent.model,
                 env_id,
                 args.episodes,
                 EVAL_SEED_OFFSET,
                 action_repeat=agent.action_repeat,
-                **(rcc_kwargs | action),
+                **(rcc_kwargs | action_kwargs),
             )
             print(_row(args.policy, env_id, "rcc", r), flush=True)
             ours, theirs = np.array(r["successes"]), np.array(results["rcc"]["successes"])

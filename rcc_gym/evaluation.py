@@ -113,10 +113,13 @@ def evaluate(
 
     A policy (``.zip``) runs with its training run's action type and, through
     the filter it was trained with, that filter's options
-    (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override them.
+    (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override them,
+    ``filter_kwargs`` key by key.
     """
     if agent_name.endswith(".zip") and Path(agent_name).is_file():
-        env_kwargs = training_env_options(agent_name, filter_name) | env_kwargs
+        trained = training_env_options(agent_name, filter_name)
+        options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
+        env_kwargs = trained | env_kwargs | ({"filter_kwargs": options} if options else {})
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
     steps, final_distance, tracking = 0, [], []
     violations = dict.fromkeys(COST_KINDS, 0)

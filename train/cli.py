@@ -10,7 +10,8 @@ path                       content
 ``checkpoints/``           periodic ``<algo>_<steps>_steps.zip``
 ``evaluations.jsonl``      one line per evaluation: success, distance, violations
 ``best_model.zip``         the model of the best periodic evaluation
-``model.zip``              the final model (``PPO.load`` / ``SAC.load``)
+``model.zip``              the final model (``PPO.load`` / ``SAC.load``; with ``normalize``,
+                           act through ``rcc_gym.agents.normalization.predict``)
 ``metrics.json``           the summary (see :func:`train`)
 =========================  ============================================================
 
@@ -152,6 +153,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     model.action_repeat = action_repeat
     if normalize is not None and venv.norm_obs:
         model.observation_normalizer = ObservationNormalizer(venv.obs_rms, venv.clip_obs, venv.epsilon)
+        model.normalized_observations = True  # plain data: a normalizer lost on load is then an error
     model.training_env_kwargs = env_kwargs
     model.set_logger(configure(str(out / "tb"), (["stdout"] if args.verbose else []) + ["tensorboard", "csv"]))
 

@@ -45,6 +45,15 @@ ALGOS = ("ppo", "sac")
 OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat", "vec_env", "normalize")
 """Keys of a block that are not passed to the algorithm's constructor."""
 
+NORMALIZE_OPTIONS: dict[str, type] = {
+    "norm_obs": bool,
+    "norm_reward": bool,
+    "clip_obs": float,
+    "clip_reward": float,
+    "epsilon": float,
+}
+"""Options of SB3's ``VecNormalize`` that ``normalize`` may set, and their types (an int passes for a float)."""
+
 SCHEDULE_KEYS = ("learning_rate", "clip_range", "clip_range_vf")
 """Keys whose value may be a ``"lin_<start>"`` schedule."""
 
@@ -137,19 +146,22 @@ def parse_normalize(block: dict[str, Any]) -> dict[str, Any] | None:
         options: Any = {}
     elif isinstance(value, str):
         try:
-            options = _literal(ast.parse(value, mode="eval").body, value)
+            options = _literal(ast.parse(value, mode="eval").body, value, key="normalize")
         except SyntaxError as exc:
             raise HyperparamsError(f"normalize: cannot parse {value!r}: {exc.msg}") from exc
     else:
         options = value
     if not isinstance(options, dict):
         raise HyperparamsError(f"normalize must be true, false or a mapping of VecNormalize options, got {value!r}")
-    from stable_baselines3.common.vec_env import VecNormalize
-
-    accepted = set(inspect.signature(VecNormalize.__init__).parameters) - {"self", "venv", "gamma"}
-    unknown = sorted(set(options) - accepted)
-    if unknown:
-        raise HyperparamsError(f"normalize: VecNormalize has no option {unknown}; allowed: {sorted(accepted)}")
+    for key, option in options.items():
+        if key == "gamma":
+            raise HyperparamsError("normalize: gamma is the block's own gamma; set gamma instead")
+        expected = NORMALIZE_OPTIONS.get(key)
+        if expected is None:
+            raise HyperparamsError(f"normalize: unknown option {key!r}; allowed: {sorted(NORMALIZE_OPTIONS)}")
+        numeric = isinstance(option, int | float) and not isinstance(option, bool)
+        if not (isinstance(option, bool) if expected is bool else numeric):
+            raise HyperparamsError(f"normalize: {key} must be a {expected.__name__}, got {option!r}")
     return {"gamma": block.get("gamma", 0.99), **options}
 
 
@@ -196,23 +208,28 @@ def parse_policy_kwargs(value: Any) -> dict[str, Any]:
     return out
 
 
-def _literal(node: ast.AST, source: str) -> Any:
+def _literal(node: ast.AST, source: str, key: str = "policy_kwargs") -> Any:
     if isinstance(node, ast.Constant):
         return node.value
     if isinstance(node, ast.UnaryOp) and isinstance(node.op, ast.USub) and isinstance(node.operand, ast.Constant):
         return -node.operand.value
     if isinstance(node, ast.List | ast.Tuple):
-        items = [_literal(e, source) for e in node.elts]
+        items = [_literal(e, source, key) for e in node.elts]
         return items if isinstance(node, ast.List) else tuple(items)
     if isinstance(node, ast.Dict):
-        return {_literal(k, source): _literal(v, source) for k, v in zip(node.keys, node.values, strict=True)}
+        return {_literal(k, source, key): _literal(v, source, key) for k, v in zip(node.keys, node.values, strict=True)}
     if isinstance(node, ast.Call) and isinstance(node.func, ast.Name) and node.func.id == "dict" and not node.args:
-        return {kw.arg: _literal(kw.value, source) for kw in node.keywords}
-    if isinstance(node, ast.Attribute) and isinstance(node.value, ast.Name) and node.value.id == "nn":
+        return {kw.arg: _literal(kw.value, source, key) for kw in node.keywords}
+    if (
+        key == "policy_kwargs"
+        and isinstance(node, ast.Attribute)
+        and isinstance(node.value, ast.Name)
+        and node.value.id == "nn"
+    ):
         return _nn_module(node.attr, source)
     raise HyperparamsError(
-        f"policy_kwargs: unsupported expression {ast.unparse(node)!r} in {source!r} "
-        "(allowed: literals, dict(...), nn.<Module>)"
+        f"{key}: unsupported expression {ast.unparse(node)!r} in {source!r} "
+        f"(allowed: literals, dict(...){', nn.<Module>' if key == 'policy_kwargs' else ''})"
     )
 
 

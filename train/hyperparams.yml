@@ -67,6 +67,6 @@ ppo:
   RCC-7R-Wall-v0:          # measured alternatives: README, "Reinforcement learning"
     <<: *ppo
     learning_rate: 3.0e-4  # constant: the decay measured worse here (0.25 against 0.57)
-    env_kwargs:            # a bonus of 0.1: 0.66 and 0.73 (seeds 0, 1), against 0.51 and 0.44 without
+    env_kwargs:            # bonus 0.1: 0.66 / 0.73 (seeds 0 / 1); none: 0.51 (seed 0)
       success_bonus: 0.1
       filter_kwargs: {displaced: damped_centre}

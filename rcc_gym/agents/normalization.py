@@ -1,10 +1,12 @@
 """The observation scaling a policy trained behind SB3's ``VecNormalize`` expects, carried in its ``.zip``.
 
 ``python -m train`` with ``normalize`` in the hyperparameters sets
-``model.observation_normalizer`` to an :class:`ObservationNormalizer` that
+``model.observation_normalizer`` to an :class:`ObservationNormalizer` (and
+``model.normalized_observations = True``) that
 shares the training ``VecNormalize``'s running statistics; SB3 saves the
 attribute with the model, so that the model alone (``PolicyAgent``, the
 evaluations) turns a raw observation into what the policy was trained on.
+Call :func:`predict` rather than ``model.predict`` on such a model.
 """
 
 from __future__ import annotations
@@ -33,7 +35,14 @@ class ObservationNormalizer:
 
 
 def predict(model: Any, obs: np.ndarray, deterministic: bool = True) -> np.ndarray:
-    """``model.predict`` on the observation as the model was trained on it (scaled if it carries a normalizer)."""
+    """``model.predict`` on the observation as the model was trained on it (scaled if it carries a normalizer).
+
+    Raises:
+        ValueError: the model was trained on scaled observations (``model.normalized_observations``)
+            but its normalizer did not load (SB3 drops an attribute it cannot unpickle, with a warning).
+    """
     normalizer = getattr(model, "observation_normalizer", None)
+    if normalizer is None and getattr(model, "normalized_observations", False):
+        raise ValueError("the model was trained on scaled observations but its observation_normalizer did not load")
     action, _ = model.predict(obs if normalizer is None else normalizer(obs), deterministic=deterministic)
     return action

@@ -71,10 +71,12 @@ def damped_centre_velocity(
     ``β·a·dt`` [rad/s] off its largest joint), and every joint keeps a quarter of its
     interval free on either side for the task. Where the arm has no
     self-motion (``z = 0``: at rest, or not redundant) this is the centre.
-    ``z`` is the self-motion of the joints with room (``w > 0``): a joint
-    pinned by the braking (``w = 0``, weight 0 in the IVK) has ``z_i = 0``
-    and its velocity is left out of ``v(k-1)``, so it neither sets ``κ`` nor
-    drags the free joints off their null space. An empty box
+    ``z`` is the self-motion of the joints with room (``w > 0``), computed
+    from ``v(k-1)`` with the other entries set to 0: a joint with no room
+    (``w = 0``: pinned by the braking, or an empty interval; weight 0 in
+    the IVK) has ``z_i = 0``, so it neither sets ``κ`` nor drags the free
+    joints off their null space. The cut is at exactly 0: a joint with a
+    sliver of room counts in full. An empty box
     (``lower > upper``) gives ``upper``; the filter then falls back to
     ``v_dec`` whatever ``v_b0`` is.
     Since ``J·z ≈ 0``, the move hardly changes ``X_b``, so the task is asked

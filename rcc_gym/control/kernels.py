@@ -437,7 +437,7 @@ def damped_centre_batch(
             y[r] = s
         _cho_solve_inplace(chol, y)
         ratio = np.inf
-        for j in range(n):  # the self-motion z = v - W Jᵀ (J W Jᵀ + λ²I)⁻¹ J v, kept in out[b]
+        for j in range(n):  # z = u - W Jᵀ (J W Jᵀ + λ²I)⁻¹ J u, u = v where w > 0 (else 0), kept in out[b]
             s = 0.0
             for r in range(m):
                 s += jac[b, r, j] * y[r]

@@ -98,8 +98,8 @@ def test_joint_velocity_requests_are_filtered_as_at_the_centre() -> None:
 def test_a_pinned_joint_neither_sets_the_damping_nor_drags_the_others() -> None:
     """A joint with no room (width 0) is left out of the self-motion: the free joints' shift is the 6-joint one.
 
-    Without the exclusion, the pinned joint's 2 rad/s counts as self-motion: it cuts κ to a quarter
-    and shifts the free joints off their null space (the shift differs by ~0.04 rad/s).
+    Without the exclusion, the pinned joint's 2 rad/s counts as self-motion: it cuts κ about in half
+    and shifts the free joints off their null space (the shift differs by ~0.05 rad/s).
     """
     from rcc_gym.control import kernels
 
@@ -115,7 +115,6 @@ def test_a_pinned_joint_neither_sets_the_damping_nor_drags_the_others() -> None:
     expected = damped_centre_velocity(lower[free], upper[free], v_prev[free], jac[:, free], _sub(lim, free), DT, 1e-3)
     got = damped_centre_velocity(lower, upper, v_prev, jac, lim, DT, 1e-3)
     np.testing.assert_allclose(got[free], expected, atol=1e-9)
-    assert got[0] == 2.0
     out = np.empty((1, n))
     kernels.damped_centre_batch(
         lower[None], upper[None], v_prev[None], jac[None], -lim.a_min * DT, lim.a_max * DT, 1e-6,

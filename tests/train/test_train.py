@@ -265,15 +265,20 @@ def test_normalized_run_carries_its_observation_scaling_and_filter_options(tmp_p
     argv += ["env_kwargs={'filter_kwargs': {'displaced': 'damped_centre'}}"]
     assert main(argv) == 0
     model = PPO.load(tmp_path / "model.zip", device="cpu")
-    scale = model.observation_normalizer
-    assert np.all(scale.rms.var > 0) and np.any(np.abs(scale.rms.mean) > 1e-3)  # statistics of the training steps
+    normalizer = model.observation_normalizer
+    assert model.normalized_observations
+    assert np.all(normalizer.rms.var > 0) and np.any(np.abs(normalizer.rms.mean) > 1e-3)  # of the training steps
     env = gym.make(ENV)
     obs, _ = env.reset(seed=0)
     agent = PolicyAgent(env, str(tmp_path / "model.zip"))
-    expected, _ = model.predict(scale(obs), deterministic=True)
+    expected, _ = model.predict(normalizer(obs), deterministic=True)
     np.testing.assert_array_equal(agent(obs), expected)
     unscaled, _ = model.predict(obs, deterministic=True)
     assert not np.allclose(expected, unscaled)  # the scaling matters: replaying without it is another policy
+    del agent.model.observation_normalizer  # as when SB3 cannot unpickle it: an error, not raw observations
+    agent.reset()
+    with pytest.raises(ValueError, match="observation_normalizer"):
+        agent(obs)
     assert training_env_options(str(tmp_path / "model.zip"), "rcc") == {
         "action_type": "operational",
         "filter_kwargs": {"displaced": "damped_centre"},
@@ -281,7 +286,18 @@ def test_normalized_run_carries_its_observation_scaling_and_filter_options(tmp_p
     assert training_env_options(str(tmp_path / "model.zip"), "clip") == {"action_type": "operational"}
 
 
-@pytest.mark.parametrize("bad", ["normalize=3", "normalize=dict(norm_obz=True)", "normalize={gamma: 0.5}"])
+@pytest.mark.parametrize(
+    "bad",
+    [
+        "normalize=3",
+        "normalize=dict(norm_obz=True)",
+        "normalize={gamma: 0.5}",
+        "normalize=dict(norm_obs=yes)",
+        "normalize={norm_obs: 'no'}",
+        "normalize=dict(clip_obs=nn.ReLU)",
+        "normalize={training: false}",
+    ],
+)
 def test_bad_normalize_is_named(tmp_path: Path, capsys: pytest.CaptureFixture, bad: str) -> None:
     argv = ["--algo", "ppo", "--env", ENV, "--timesteps", "10", "--out", str(tmp_path), "--no-progress-bar"]
     with pytest.raises(SystemExit):
@@ -326,3 +342,20 @@ def test_reach_ceiling_compares_a_policy_under_its_training_filter(
     assert [kw.get("filter_kwargs") for kw in seen] == [trained, None, trained]
     assert seen[-1]["action_type"] == "operational"
     assert "episodes solved by both" in capsys.readouterr().out
+
+
+def test_observation_normalizer_is_vecnormalize_s_scaling() -> None:
+    from stable_baselines3.common.vec_env import VecNormalize
+
+    from rcc_gym.agents.normalization import ObservationNormalizer
+    from rcc_gym.envs.sb3 import make_sb3_vec_env
+
+    venv = VecNormalize(make_sb3_vec_env(ENV, 4, seed=0), clip_obs=2.0)
+    venv.reset()
+    rng = np.random.default_rng(0)
+    for _ in range(20):  # statistics of some random steps
+        obs, *_ = venv.step(rng.uniform(-1, 1, (4, 2)).astype(np.float32))
+    raw = venv.get_original_obs()
+    scale = ObservationNormalizer(venv.obs_rms, venv.clip_obs, venv.epsilon)
+    np.testing.assert_allclose(scale(raw), venv.normalize_obs(raw), rtol=1e-6, atol=1e-6)
+    venv.close()
