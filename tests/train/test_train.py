@@ -253,7 +253,9 @@ def test_reach_ceiling_runs_the_controller_through_the_chosen_filter(
         ceiling_main(["--displaced", "middle"])
 
 
-def test_normalized_run_carries_its_observation_scaling_and_filter_options(tmp_path: Path) -> None:
+def test_normalized_run_carries_its_observation_scaling_and_filter_options(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     """``normalize`` trains behind VecNormalize; the .zip alone replays the policy as trained."""
     import gymnasium as gym
 
@@ -284,6 +286,13 @@ def test_normalized_run_carries_its_observation_scaling_and_filter_options(tmp_p
         "filter_kwargs": {"displaced": "damped_centre"},
     }
     assert training_env_options(str(tmp_path / "model.zip"), "clip") == {"action_type": "operational"}
+    from rcc_gym import evaluation
+
+    made: list[dict] = []
+    real_make = evaluation.gym.make
+    monkeypatch.setattr(evaluation.gym, "make", lambda *a, **kw: (made.append(kw), real_make(*a, **kw))[1])
+    evaluation.evaluate(ENV, "rcc", str(tmp_path / "model.zip"), 1, filter_kwargs={"backend": "numpy"})
+    assert made[0]["filter_kwargs"] == {"displaced": "damped_centre", "backend": "numpy"}  # merged key by key
 
 
 @pytest.mark.parametrize(
