@@ -137,7 +137,8 @@ def parse_normalize(block: dict[str, Any]) -> dict[str, Any] | None:
     """``VecNormalize`` keyword arguments of a block's ``normalize`` key, or ``None`` (no normalisation).
 
     Raises:
-        HyperparamsError: a value that is not a bool or a mapping, or an option ``VecNormalize`` lacks.
+        HyperparamsError: a value that is not a bool or a mapping, an option not in
+            :data:`NORMALIZE_OPTIONS`, or an option of the wrong type.
     """
     value = block.get("normalize", False)
     if value is None or value is False:

@@ -39,10 +39,10 @@ sac:
 # On the reach tasks the reward gets a success bonus of 1 per step within 2 cm
 # (success_bonus; the success criterion is unchanged) and the learning rate
 # decays linearly to 0: on RCC-7R-Reach-v0 through the filter these two took the
-# final success from 0.24 to 0.86. At the wall the bonus is 0.1 and the rate constant. With the filter, q_b is the damped centre
-# (filter_kwargs; a raw run ignores it), which stops the self-motion that
-# operational actions cannot address.
-# Results of the 6 M-step runs (seed 0): README, "Reinforcement learning".
+# final success from 0.24 to 0.86. At the wall the bonus is 0.1 and the rate
+# constant. With the filter, q_b is the damped centre (filter_kwargs; a raw run
+# ignores it), which stops the self-motion that operational actions cannot address.
+# Results of the 6 M-step runs: README, "Reinforcement learning".
 ppo:
   RCC-3R-Reach-v0: &ppo
     n_timesteps: 6000000

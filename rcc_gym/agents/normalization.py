@@ -15,6 +15,8 @@ from typing import Any
 
 import numpy as np
 
+from rcc_gym.errors import InvalidConfigError
+
 
 class ObservationNormalizer:
     """``clip((obs - mean)/sqrt(var + epsilon), -clip, clip)``, as ``VecNormalize.normalize_obs``.
@@ -38,11 +40,13 @@ def predict(model: Any, obs: np.ndarray, deterministic: bool = True) -> np.ndarr
     """``model.predict`` on the observation as the model was trained on it (scaled if it carries a normalizer).
 
     Raises:
-        ValueError: the model was trained on scaled observations (``model.normalized_observations``)
+        InvalidConfigError: the model was trained on scaled observations (``model.normalized_observations``)
             but its normalizer did not load (SB3 drops an attribute it cannot unpickle, with a warning).
     """
     normalizer = getattr(model, "observation_normalizer", None)
     if normalizer is None and getattr(model, "normalized_observations", False):
-        raise ValueError("the model was trained on scaled observations but its observation_normalizer did not load")
+        raise InvalidConfigError(
+            "the model was trained on scaled observations but its observation_normalizer did not load"
+        )
     action, _ = model.predict(obs if normalizer is None else normalizer(obs), deterministic=deterministic)
     return action

@@ -279,7 +279,9 @@ def test_normalized_run_carries_its_observation_scaling_and_filter_options(
     assert not np.allclose(expected, unscaled)  # the scaling matters: replaying without it is another policy
     del agent.model.observation_normalizer  # as when SB3 cannot unpickle it: an error, not raw observations
     agent.reset()
-    with pytest.raises(ValueError, match="observation_normalizer"):
+    from rcc_gym.errors import InvalidConfigError
+
+    with pytest.raises(InvalidConfigError, match="observation_normalizer"):
         agent(obs)
     assert training_env_options(str(tmp_path / "model.zip"), "rcc") == {
         "action_type": "operational",
