@@ -125,8 +125,9 @@ def evaluate(
     violations = dict.fromkeys(COST_KINDS, 0)
     successes, fallbacks, min_distance = 0, 0, np.inf
     start = time.perf_counter()
+    policy = make_agent(agent_name, env) if agent_name.endswith(".zip") else None  # loaded once
     for i in range(episodes):
-        agent = make_agent(agent_name, env, seed=seed + i)
+        agent = policy or make_agent(agent_name, env, seed=seed + i)
         rec = run_episode(env, agent, seed=seed + i)
         steps += len(rec.v)
         for j, kind in enumerate(COST_KINDS):

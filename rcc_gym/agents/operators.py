@@ -8,6 +8,7 @@ exploring at random, a person slamming a joystick, an adversary.
 
 from __future__ import annotations
 
+import zipfile
 from typing import Any
 
 import gymnasium as gym
@@ -15,6 +16,7 @@ import numpy as np
 
 from rcc_gym.agents.normalization import predict
 from rcc_gym.envs.reach import ArmReachEnv
+from rcc_gym.errors import InvalidConfigError
 
 
 class Operator:
@@ -167,11 +169,16 @@ def training_env_options(path: str, safety_filter: str) -> dict[str, Any]:
 
     The action type, and the filter options (``filter_kwargs``: the recipe's
     ``q_b`` choice, say) when ``safety_filter`` is the filter it was trained
-    through. Empty for a model that ``python -m train`` did not save.
+    through. Empty for a model that ``python -m train`` did not save. Reads
+    the archive's ``data`` entry only, not the network's weights.
     """
-    from stable_baselines3.common.save_util import load_from_zip_file
+    from stable_baselines3.common.save_util import json_to_data
 
-    data, _, _ = load_from_zip_file(path, device="cpu")
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json_to_data(archive.read("data").decode())
+    except (OSError, KeyError, zipfile.BadZipFile, ValueError) as exc:
+        raise InvalidConfigError(f"agent: {path!r} is not a stable-baselines3 model archive ({exc})") from exc
     trained = (data or {}).get("training_env_kwargs") or {}
     options = {"action_type": trained["action_type"]} if "action_type" in trained else {}
     if trained.get("safety_filter") == safety_filter and trained.get("filter_kwargs"):

@@ -87,6 +87,9 @@ class ArmReachVectorEnv(VectorEnv):
     Attributes:
         q, v: joint positions [rad] and last commands [rad/s] of every env, (N, n).
         target: every env's target [m], (N, m).
+        target_configuration: the configuration each env's target was drawn
+            from [rad], (N, n) (as ``ArmReachEnv.target_configuration``); NaN
+            rows for envs whose target came from ``options["target"]``.
         timings: wall time [s] spent in the filter and in MuJoCo since
             construction, and the number of batched steps (for benchmarks; kept
             out of ``info``).
@@ -178,6 +181,7 @@ class ArmReachVectorEnv(VectorEnv):
         self.q = np.zeros((big_n, n))
         self.v = np.zeros((big_n, n))
         self.target = np.zeros((big_n, m))
+        self.target_configuration = np.full((big_n, n), np.nan)
         self._totals = np.zeros((big_n, len(COST_KINDS)))
         self._elapsed = np.zeros(big_n, dtype=np.int64)
         self._autoreset = np.zeros(big_n, dtype=bool)
@@ -313,8 +317,10 @@ class ArmReachVectorEnv(VectorEnv):
             q = q_opt if q_opt is not None else self.arm.free_configuration(rng)
             if t_opt is not None:
                 target = t_opt
+                self.target_configuration[i] = np.nan
             else:
-                kin.update(scratch, self.arm.free_configuration(rng))
+                self.target_configuration[i] = self.arm.free_configuration(rng)
+                kin.update(scratch, self.target_configuration[i])
                 target = kin.ee_position(scratch)
             self.q[i], self.target[i] = q, target
         self.v[envs] = 0.0

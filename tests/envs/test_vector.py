@@ -177,6 +177,15 @@ def test_seeds_per_env_and_reset_options():
     obs_s, _ = sync.reset(seed=1, options=dict(options))
     np.testing.assert_array_equal(obs_v, obs_s)
     np.testing.assert_array_equal(vec.unwrapped.q, np.tile(q, (N, 1)))
+    assert np.isnan(vec.unwrapped.target_configuration).all()  # the target was given, not drawn
+
+
+def test_target_configuration_is_the_sync_envs():
+    vec, sync = _pair("RCC-7R-Reach-v0")
+    vec.reset(seed=[4, 8, 15])
+    sync.reset(seed=[4, 8, 15])
+    for i, env in enumerate(sync.envs):
+        np.testing.assert_array_equal(vec.unwrapped.target_configuration[i], env.unwrapped.target_configuration)
 
 
 def test_same_seed_same_trajectory_twice():

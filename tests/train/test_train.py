@@ -293,8 +293,27 @@ def test_normalized_run_carries_its_observation_scaling_and_filter_options(
     made: list[dict] = []
     real_make = evaluation.gym.make
     monkeypatch.setattr(evaluation.gym, "make", lambda *a, **kw: (made.append(kw), real_make(*a, **kw))[1])
-    evaluation.evaluate(ENV, "rcc", str(tmp_path / "model.zip"), 1, filter_kwargs={"backend": "numpy"})
+    loads: list[str] = []
+    real_agent = evaluation.make_agent
+
+    def counted(name: str, *args, **kwargs):
+        loads.append(name)
+        return real_agent(name, *args, **kwargs)
+
+    monkeypatch.setattr(evaluation, "make_agent", counted)
+    row = evaluation.evaluate(ENV, "rcc", str(tmp_path / "model.zip"), 2, filter_kwargs={"backend": "numpy"})
     assert made[0]["filter_kwargs"] == {"displaced": "damped_centre", "backend": "numpy"}  # merged key by key
+    assert loads == [str(tmp_path / "model.zip")] and row["episodes"] == 2  # the policy is loaded once
+
+
+def test_training_env_options_of_a_file_that_is_no_model_is_a_clear_error(tmp_path: Path) -> None:
+    from rcc_gym.agents import training_env_options
+    from rcc_gym.errors import InvalidConfigError
+
+    bogus = tmp_path / "notes.zip"
+    bogus.write_text("not an archive")
+    with pytest.raises(InvalidConfigError, match="notes.zip.*not a stable-baselines3 model archive"):
+        training_env_options(str(bogus), "rcc")
 
 
 @pytest.mark.parametrize(
