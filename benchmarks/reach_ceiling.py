@@ -8,11 +8,13 @@ A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, �
 (operational actions), on the episodes that ``python -m train`` evaluates on
 (seeds ``1_000_000 + i``), through the rcc filter and on the raw arm; per env:
 the success rate (final distance under 2 cm), the mean final distance, the
-steps that broke a limit and the filter's mean scaling factor ``p`` (26).
-``--displaced`` picks the filter's ``q_b``; ``--max-episode-steps 1000``
-gives 10 s instead of 3 (a target the controller misses even then is one that
-its operational commands do not reach through the joint ranges from that
-start). A second row per filter, ``joint-space``, drives the joints straight
+misses that end with a joint at a position limit (within 0.02 rad: the
+controller's straight end-effector path ran the joint into its range short
+of the target), the steps that broke a limit and the filter's mean scaling
+factor ``p`` (26). ``--displaced`` picks the filter's ``q_b``;
+``--max-episode-steps 1000`` gives 10 s instead of 3 (a target the
+controller misses even then is one that its greedy commands do not reach
+from that start; another end-effector path may). A second row per filter, ``joint-space``, drives the joints straight
 at the configuration the target was drawn from (an oracle: joint-velocity
 actions ``a = clip(gain·(q* − q)/v_max)``, ``v_min`` for negative steps,
 ``q*`` from ``env.unwrapped.target_configuration``): where it succeeds, a
@@ -41,7 +43,7 @@ from rcc_gym.control.displaced import DISPLACED_CHOICES  # noqa: E402
 from rcc_gym.errors import InvalidConfigError  # noqa: E402
 from rcc_gym.evaluation import run_episode  # noqa: E402
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
-from train.evaluate import evaluate_policy_with_costs  # noqa: E402
+from train.evaluate import AT_LIMIT, evaluate_policy_with_costs  # noqa: E402
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 
@@ -88,12 +90,15 @@ def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: A
     records = [run_episode(env, oracle, seed=EVAL_SEED_OFFSET + i) for i in range(episodes)]
     env.close()
     p = np.concatenate([r.p for r in records])
+    lim = env.unwrapped.limits
+    stuck = [np.minimum(r.q[-1] - lim.q_min, lim.q_max - r.q[-1]).min() < AT_LIMIT for r in records]
     return {
         "success_rate": float(np.mean([r.success[-1] for r in records])),
         "mean_final_distance": float(np.mean([np.linalg.norm(r.ee[-1] - r.target[-1]) for r in records])),
         "violating_steps": int(sum(np.count_nonzero(r.costs.any(axis=1)) for r in records)),
         "mean_filter_p": None if np.all(np.isnan(p)) else float(np.nanmean(p)),
         "successes": [bool(r.success[-1]) for r in records],
+        "misses_at_a_limit": int(sum(s and not r.success[-1] for s, r in zip(stuck, records, strict=True))),
     }
 
 
@@ -101,7 +106,7 @@ def _row(name: str, env_id: str, safety_filter: str, r: dict) -> str:
     p = "–" if r["mean_filter_p"] is None else f"{r['mean_filter_p']:.2f}"
     return (
         f"| {env_id} | {name} | {safety_filter} | {r['success_rate']:.2f} | {100 * r['mean_final_distance']:.1f} cm "
-        f"| {r['violating_steps']} | {p} |"
+        f"| {r['misses_at_a_limit']} | {r['violating_steps']} | {p} |"
     )
 
 
@@ -130,8 +135,9 @@ def main(argv: list[str] | None = None) -> None:
     trained = training_env_options(args.policy, "rcc") if args.policy else {}
     options = trained.get("filter_kwargs", {}) | ({"displaced": args.displaced} if args.displaced else {})
     rcc_kwargs = episode_kwargs | ({"filter_kwargs": options} if options else {})
-    print("| env | agent | filter | success | mean final distance | steps with a violation | mean p |")
-    print("|---|---|---|---:|---:|---:|---:|")
+    columns = ["env", "agent", "filter", "success", "mean final distance", "misses at a limit"]
+    print("| " + " | ".join(columns + ["steps with a violation", "mean p"]) + " |")
+    print("|---|---|---|---:|---:|---:|---:|---:|")
     for env_id in (args.env,) if args.env else IDS:
         controller = Proportional(env_id, args.gain)
         results = {}

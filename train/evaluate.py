@@ -13,6 +13,9 @@ from rcc_gym.envs import COST_KINDS
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
 
+AT_LIMIT = 0.02
+"""Distance [rad] to a position limit under which a joint counts as at the limit."""
+
 
 class Predictor(Protocol):
     """Anything with SB3's ``predict`` (a model or a policy)."""
@@ -77,7 +80,9 @@ def evaluate_policy_with_costs(
         kind, summed over all episodes); ``violating_steps`` (periods with any
         violation); ``steps`` (control periods); ``successes`` (one bool per
         episode); ``mean_filter_p`` (mean scaling factor (26) of the filter's
-        steps, ``None`` without an rcc filter).
+        steps, ``None`` without an rcc filter); ``misses_at_a_limit`` (failed
+        episodes that end with a joint within :data:`AT_LIMIT` of a position
+        limit: stopped there, typically, short of the target).
     """
     if not (isinstance(episodes, int) and episodes >= 1):
         raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
@@ -86,7 +91,8 @@ def evaluate_policy_with_costs(
         env = ActionRepeat(env, action_repeat)
     violations = dict.fromkeys(COST_KINDS, 0)
     successes, distances, returns, lengths = [], [], [], []
-    violating, p_sum, p_steps = 0, 0.0, 0
+    violating, p_sum, p_steps, at_limit = 0, 0.0, 0, 0
+    arm = env.unwrapped
     try:
         for i in range(episodes):
             obs, info = env.reset(seed=seed + i)
@@ -103,6 +109,8 @@ def evaluate_policy_with_costs(
                     p_sum, p_steps = p_sum + info["filter_p"], p_steps + 1
                 done = terminated or truncated
             successes.append(bool(info["is_success"]))
+            near = np.minimum(arm.q - arm.limits.q_min, arm.limits.q_max - arm.q) < AT_LIMIT
+            at_limit += bool(not info["is_success"] and near.any())
             distances.append(float(info["distance"]))
             returns.append(ret)
             lengths.append(length)
@@ -120,4 +128,5 @@ def evaluate_policy_with_costs(
         "steps": int(sum(lengths)),
         "successes": successes,
         "mean_filter_p": p_sum / p_steps if p_steps else None,
+        "misses_at_a_limit": at_limit,
     }

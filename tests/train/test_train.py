@@ -142,6 +142,22 @@ def test_evaluate_policy_with_costs_is_seeded_and_counts() -> None:
         assert len(r["successes"]) == 2 and r["success_rate"] == sum(r["successes"]) / 2
 
 
+class _Constant:
+    def __init__(self, action: np.ndarray) -> None:
+        self.action = action
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        return self.action, None
+
+
+def test_misses_at_a_limit_counts_failed_episodes_that_end_at_a_joint_limit() -> None:
+    jv = {"safety_filter": "rcc", "action_type": "joint_velocity"}
+    pushed = evaluate_policy_with_costs(_Constant(np.ones(3, np.float32)), ENV, 3, seed=0, **jv)
+    assert pushed["success_rate"] == 0.0 and pushed["misses_at_a_limit"] == 3  # every joint ends on q_max
+    still = evaluate_policy_with_costs(_Constant(np.zeros(3, np.float32)), ENV, 3, seed=0, **jv)
+    assert still["success_rate"] == 0.0 and still["misses_at_a_limit"] == 0  # at rest inside the ranges
+
+
 def test_hyperparams_file_has_every_env_and_algo() -> None:
     from rcc_gym.envs import ENV_IDS
 
