@@ -8,9 +8,9 @@ A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, �
 (operational actions), on the episodes that ``python -m train`` evaluates on
 (seeds ``1_000_000 + i``), through the rcc filter and on the raw arm; per env:
 the success rate (final distance under 2 cm), the mean final distance, the
-misses that end with a joint at a position limit (within 0.02 rad: the
-controller's straight end-effector path ran the joint into its range short
-of the target), the steps that broke a limit and the filter's mean scaling
+misses that end with a joint at a position limit (within 0.02 rad, or past
+it on the raw arm; through the filter, the controller's greedy end-effector
+path ran the joint into its range short of the target), the steps that broke a limit and the filter's mean scaling
 factor ``p`` (26). ``--displaced`` picks the filter's ``q_b``;
 ``--max-episode-steps 1000`` gives 10 s instead of 3 (a target the
 controller misses even then is one that its greedy commands do not reach

@@ -14,7 +14,7 @@ from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
 
 AT_LIMIT = 0.02
-"""Distance [rad] to a position limit under which a joint counts as at the limit."""
+"""Distance [rad] to a position limit under which a joint counts as at the limit (past it counts too)."""
 
 
 class Predictor(Protocol):
@@ -82,7 +82,7 @@ def evaluate_policy_with_costs(
         episode); ``mean_filter_p`` (mean scaling factor (26) of the filter's
         steps, ``None`` without an rcc filter); ``misses_at_a_limit`` (failed
         episodes that end with a joint within :data:`AT_LIMIT` of a position
-        limit: stopped there, typically, short of the target).
+        limit, or past it: through the filter, stopped there short of the target).
     """
     if not (isinstance(episodes, int) and episodes >= 1):
         raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
