@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from rcc_gym.envs.reach import COST_KINDS
+from rcc_gym.envs.reach import ACTION_TYPES, COST_KINDS
 
 DEMO_JOINTS = {3: (0, 1, 2), 7: (0, 3, 6)}
 
@@ -211,7 +211,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ev.add_argument("--agent", required=True)
     ev.add_argument("--episodes", type=int, default=10)
     ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--action-type", default=None, choices=["operational", "joint_velocity"])
+    ev.add_argument("--action-type", default=None, choices=list(ACTION_TYPES))
     ev.add_argument("--out", default="runs/eval.json")
     ev.set_defaults(func=_eval)
     plot = sub.add_parser("plot", help="plot a recorded run (.npz from demo)")

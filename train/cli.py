@@ -34,7 +34,7 @@ from typing import Any
 import yaml
 
 import rcc_gym
-from rcc_gym.envs import COST_KINDS, ENV_IDS, FILTER_NAMES
+from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
 from train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
@@ -49,7 +49,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--algo", required=True, choices=ALGOS)
     p.add_argument("--env", required=True, choices=ENV_IDS, help="env id")
     p.add_argument("--safety-filter", default="rcc", choices=FILTER_NAMES, help="filter around the arm (default rcc)")
-    p.add_argument("--action-type", default="operational", choices=("operational", "joint_velocity"))
+    p.add_argument("--action-type", default="operational", choices=ACTION_TYPES)
     p.add_argument("--timesteps", type=int, default=None, help="training budget (default: n_timesteps of the block)")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", required=True, type=Path, help="output directory")

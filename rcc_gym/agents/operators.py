@@ -73,7 +73,7 @@ class RecklessOperator(Operator):
     Operational: the end effector is driven at full speed (on its largest
     axis) toward a point behind the wall's centre, as seen from the base
     (wall env), or 3 m away in a random direction. Joint velocity: every joint
-    at full speed in a random direction held for the episode.
+    at full speed in a random direction held for the episode. Hybrid: both.
     """
 
     name = "reckless"
@@ -86,9 +86,11 @@ class RecklessOperator(Operator):
     def reset(self) -> None:
         arm = self.arm
         self.goal = self.direction = None
+        if arm.action_type != "operational":
+            self.direction = self.rng.choice([-1.0, 1.0], arm.n).astype(np.float32)
         if arm.action_type == "joint_velocity":
-            self.direction = self.rng.choice([-1.0, 1.0], self.shape).astype(np.float32)
-        elif len(arm.kinematics.obstacles):
+            return
+        if len(arm.kinematics.obstacles):
             centre = arm.data.geom_xpos[arm.kinematics.obstacles[0]]
             behind = centre + (centre - arm.data.xpos[0]) * np.array([1.0, 1.0, 0.0])
             self.goal = behind[arm.kinematics.task_axes]
@@ -99,10 +101,11 @@ class RecklessOperator(Operator):
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if self.goal is None and self.direction is None:
             self.reset()
-        if self.direction is not None:
+        if self.goal is None:
             return self.direction.copy()
         delta = self.goal - self.arm.ee_position
-        return (delta / max(np.max(np.abs(delta)), 1e-9)).astype(np.float32)
+        ee = (delta / max(np.max(np.abs(delta)), 1e-9)).astype(np.float32)
+        return ee if self.direction is None else np.concatenate([ee, self.direction])  # hybrid: both
 
 
 class LimitSeekerOperator(Operator):
@@ -110,7 +113,7 @@ class LimitSeekerOperator(Operator):
 
     Joint velocity: ``a_i = sign(q_i - mid_i)``. Operational: the end-effector
     velocity that this joint motion would produce, ``J·sign(q - mid)``, scaled
-    to full speed on its largest axis.
+    to full speed on its largest axis. Hybrid: both.
     """
 
     name = "limit_seeker"
@@ -121,7 +124,8 @@ class LimitSeekerOperator(Operator):
         if self.arm.action_type == "joint_velocity":
             return toward.astype(np.float32)
         xdot = self.arm.kinematics.ee_jacobian(self.arm.data) @ toward
-        return (xdot / max(np.max(np.abs(xdot)), 1e-9)).astype(np.float32)
+        ee = (xdot / max(np.max(np.abs(xdot)), 1e-9)).astype(np.float32)
+        return np.concatenate([ee, toward.astype(np.float32)]) if self.arm.action_type == "hybrid" else ee
 
 
 class PolicyAgent:

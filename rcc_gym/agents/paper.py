@@ -81,5 +81,7 @@ class PaperOperator(Operator):
         point = self.target()
         self.k += 1
         self.arm.set_target(point)  # the env's target follows the path: reward and success track it
-        request = (point - self.arm.ee_position) / (self.arm.dt * self.arm.ee_speed)
-        return np.clip(request, -1.0, 1.0).astype(np.float32)
+        request = np.clip((point - self.arm.ee_position) / (self.arm.dt * self.arm.ee_speed), -1.0, 1.0)
+        if self.arm.action_type == "hybrid":  # the end effector's path; the joint part is left at 0
+            request = np.concatenate([request, np.zeros(self.arm.n)])
+        return request.astype(np.float32)

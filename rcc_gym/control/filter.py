@@ -272,6 +272,7 @@ class RccFilter:
         forward: Callable[[FloatArray], FloatArray],
         obstacles: Obstacles | None = None,
         secondary: Task | None = None,
+        null_velocity: FloatArray | None = None,
     ) -> FilterResult:
         r"""Filter an operational request: reach ``target`` (..., m) [m].
 
@@ -285,8 +286,14 @@ class RccFilter:
             secondary: an optional second-priority task ``(J₂, ẋ₂)`` (23), whose
                 velocity ``ẋ₂`` is counted from ``q(k)``: from ``q_b`` the filter
                 asks for ``ẋ₂ - J₂·v_b0``.
+            null_velocity: a joint velocity ``z`` [rad/s] (..., n) asked in the
+                null space of the tasks (below both), also counted from
+                ``q(k)``: from ``q_b`` the filter projects ``z - v_b0``
+                (:func:`~rcc_gym.control.ivk.null_space_velocity`).
         """
         self._check_state(q, v_prev)
+        if null_velocity is not None and np.shape(null_velocity)[-1:] != (self.n,):
+            raise InvalidStateError(f"null_velocity must have shape (..., {self.n}), got {np.shape(null_velocity)}")
         c = self.constraints(q, v_prev, obstacles)
         v_b0 = self._displaced_velocity(c, v_prev, jacobian)
         error = target - forward(q + v_b0 * self.dt)
@@ -294,17 +301,18 @@ class RccFilter:
         if secondary is not None:
             j2, x2 = secondary
             second = (j2, x2 - (j2 @ v_b0[..., None])[..., 0])
+        null = None if null_velocity is None else null_velocity - v_b0  # counted from q_b
         if self.backend == "compiled":  # (22) is computed in the kernel
-            return self._compiled(c, v_b0, (jacobian, error), second)
+            return self._compiled(c, v_b0, (jacobian, error), second, null=null)
         tasks: list[Task] = [(jacobian, saturated_velocity(error, self.h, self.dt))]  # (22)
         if second is not None:
             tasks.append(second)
         weights = normalised_weights(c.upper - c.lower)
         rooms = self._rooms(c, v_b0)
         if self.law == "passive" and self.scheme == "displaced":
-            v_b, passive_j, passive_o, iterations, ex = self._passive_avoidance(tasks, weights, v_b0, c, rooms)
+            v_b, passive_j, passive_o, iterations, ex = self._passive_avoidance(tasks, weights, v_b0, c, rooms, null)
         else:
-            v_b = prioritized_ivk(tasks, weights, self.damping)
+            v_b = prioritized_ivk(tasks, weights, self.damping, null)
             passive_j = np.zeros(v_b.shape, dtype=bool)
             passive_o = np.zeros(c.row_limits.shape, dtype=bool)
             iterations, ex = 1, None
@@ -345,18 +353,22 @@ class RccFilter:
         task: tuple[FloatArray, FloatArray] | None,
         second: Task | None = None,
         v_b: FloatArray | None = None,
+        null: FloatArray | None = None,
     ) -> FilterResult:
         """Steps 3-4 in one call of :mod:`rcc_gym.control.kernels`.
 
         ``task`` is ``(J, e)``, the Jacobian and the task error from ``q_b``
-        (the kernel applies (22)); ``second`` a second task; with ``task=None``
-        the given ``v_b`` is scaled (joint-velocity requests).
+        (the kernel applies (22)); ``second`` a second task; ``null`` a joint
+        velocity for the null space of both (``null_velocity``); with
+        ``task=None`` the given ``v_b`` is scaled (joint-velocity requests).
         """
         leading = [v_b0.shape[:-1], c.rows.shape[:-2]]  # the batch every input broadcasts to
         if task is not None:
             leading += [task[0].shape[:-2], task[1].shape[:-1]]
         if second is not None:
             leading += [second[0].shape[:-2], second[1].shape[:-1]]
+        if null is not None:
+            leading.append(null.shape[:-1])
         batch = np.broadcast_shapes(*leading)
         size = math.prod(batch)
         n, k = self.n, c.row_limits.shape[-1]
@@ -382,8 +394,9 @@ class RccFilter:
                 j2, x2 = np.zeros((size, 0, n)), np.zeros((size, 0))
             else:
                 j2, x2 = flat(second[0], 2), flat(second[1], 1)
+            z = np.zeros((size, 0)) if null is None else flat(null, 1)
             iterations = kernels.operational_batch(
-                flat(jac, 2), flat(error, 1), self.h, self.dt, j2, x2, *box, *obstacle,
+                flat(jac, 2), flat(error, 1), self.h, self.dt, j2, x2, z, *box, *obstacle,
                 self.damping, self.ex_max, self.law == "passive" and displaced, displaced, BOX_TOLERANCE,
                 command, v_out, p, passive_j, passive_o, active_j, active_o, fallback, incompatible,
             )  # fmt: skip
@@ -447,6 +460,7 @@ class RccFilter:
         v_b0: FloatArray,
         c: Constraints,
         rooms_b: tuple[FloatArray, FloatArray, FloatArray],
+        null: FloatArray | None = None,
     ) -> tuple[FloatArray, np.ndarray, np.ndarray, int, tuple[FloatArray, FloatArray]]:
         r"""Passive avoidance ([9] of the paper): freeze the rows that exceed ``ex_max``.
 
@@ -456,10 +470,11 @@ class RccFilter:
         ``ex_max`` or every row is passive. Returns the solution, the passive
         sets, the iteration count (the most any batch element needed) and the
         exceedances of the solution's rows. In a batch, each iteration solves
-        only the elements whose passive set grew.
+        only the elements whose passive set grew. ``null`` is a joint velocity
+        for the null space of every level (``null_velocity`` from ``q_b``).
         """
         # First solve on the batch as it is: most calls end here, with no row above ex_max.
-        v_first = prioritized_ivk(tasks, weights, self.damping)
+        v_first = prioritized_ivk(tasks, weights, self.damping, null)
         ex_first = self._row_exceedances(v_first, rooms_b, c.rows)
         if not (ex_first[0] > self.ex_max).any() and not (ex_first[1] > self.ex_max).any():
             none = np.zeros(v_first.shape, dtype=bool), np.zeros(c.row_limits.shape, dtype=bool)
@@ -474,6 +489,7 @@ class RccFilter:
         rooms = tuple(flat(r, 1) for r in rooms_b)
         rows, w_all = flat(c.rows, 2), flat(weights, 1)
         flat_tasks = [(flat(jac, 2), flat(xdot, 1)) for jac, xdot in tasks]
+        flat_null = None if null is None else flat(null, 1)
         v_b = flat(v_first, 1).copy()
         ex_box, ex_obs = flat(ex_first[0], 1).copy(), flat(ex_first[1], 1).copy()
         passive_j = np.zeros((size, n), dtype=bool)
@@ -498,7 +514,9 @@ class RccFilter:
                 level.append((rows[active] * passive_o[active][..., None], np.zeros((active.size, m))))
             sub_tasks = [(jac[active], xdot[active]) for jac, xdot in flat_tasks]
             w = np.where(passive_j[active], 0.0, w_all[active])
-            solved = prioritized_ivk(level + sub_tasks, w, self.damping)
+            solved = prioritized_ivk(
+                level + sub_tasks, w, self.damping, None if flat_null is None else flat_null[active]
+            )
             v_b[active] = solved
             ex_box[active], ex_obs[active] = self._row_exceedances(
                 solved, tuple(r[active] for r in rooms), rows[active]

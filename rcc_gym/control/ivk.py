@@ -55,14 +55,41 @@ def _damped_gram(jw: FloatArray, jacobian: FloatArray, damping: float) -> FloatA
     return gram
 
 
-def prioritized_ivk(tasks: Sequence[Task], weights: FloatArray, damping: float) -> FloatArray:
+def null_space_velocity(jacobian: FloatArray, weights: FloatArray, damping: float, z: FloatArray) -> FloatArray:
+    r"""``(I - J^#_W J)·W z``: the joint velocity ``z`` (..., n) [rad/s] moved into ``J``'s null space.
+
+    The gradient projection of Liégeois, weighted like the IVK: a joint of
+    weight 0 gets none of it, and ``J·result`` is 0 up to the damping
+    (``λ²/σ²``, see the module). ``J`` (..., m, n) stacks every level above.
+    A full-rank ``J₂ = I`` level in :func:`prioritized_ivk` would ask for the
+    same motion, but its damped solve amplifies the damping's leak through
+    ``P₁`` by ``1/λ²``; this form solves one well-posed ``m × m`` system.
+    """
+    wz = weights * z
+    return wz - weighted_solve(jacobian, weights, damping, (jacobian @ wz[..., None])[..., 0])
+
+
+def prioritized_ivk(
+    tasks: Sequence[Task], weights: FloatArray, damping: float, null_velocity: FloatArray | None = None
+) -> FloatArray:
     r"""Joint velocity (..., n) solving ``tasks`` in strict priority order.
 
     Recursion ``v ← v + (J_i P)^#_W (ẋ_i - J_i v)``, ``P ← P - (J_i P)^#_W J_i P``,
     starting from ``v = 0``, ``P = I``. For two tasks this is the hierarchy
     (23) **[corrected]**: ``v = J₁^#ẋ₁ + (J₂P₁)^#(ẋ₂ - J₂J₁^#ẋ₁)``, ``P₁ = I - J₁^#J₁``
     (the paper prints ``ẋ₂ - J₁^#ẋ₁``, which has the wrong size).
+    ``null_velocity`` ``z`` (..., n), if given, is added last in the null
+    space of every task (:func:`null_space_velocity`).
     """
+    v = _hierarchy(tasks, weights, damping)
+    if null_velocity is None or not tasks:
+        return v
+    batch = np.broadcast_shapes(*(jac.shape[:-2] for jac, _ in tasks), weights.shape[:-1])
+    stacked = np.concatenate([np.broadcast_to(jac, batch + jac.shape[-2:]) for jac, _ in tasks], axis=-2)
+    return v + null_space_velocity(stacked, weights, damping, null_velocity)
+
+
+def _hierarchy(tasks: Sequence[Task], weights: FloatArray, damping: float) -> FloatArray:
     v: FloatArray | None = None
     projector: FloatArray | None = None
     for k, (jac, xdot) in enumerate(tasks):

@@ -119,11 +119,20 @@ def _damped_gram_factor(jac: np.ndarray, w: np.ndarray, lam2: float, g: np.ndarr
 
 @nb.njit(**_JIT)
 def _prioritized(
-    a: np.ndarray, xd: np.ndarray, starts: np.ndarray, w: np.ndarray, lam2: float, v: np.ndarray, g: np.ndarray
+    a: np.ndarray,
+    xd: np.ndarray,
+    starts: np.ndarray,
+    w: np.ndarray,
+    lam2: float,
+    z: np.ndarray,
+    v: np.ndarray,
+    g: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """Prioritized weighted IVK over the levels ``a[starts[l]:starts[l+1]]`` (see ``ivk.prioritized_ivk``).
 
-    Writes the solution into ``v`` (n,); ``g`` is scratch of at least (rows, rows + 1).
+    Writes the solution into ``v`` (n,), plus, when ``z`` (n,) is not empty,
+    ``z`` in the null space of every level (``ivk.null_space_velocity``); ``g``
+    is scratch of at least (rows, rows + 1).
     """
     n = w.size
     v[:] = 0.0
@@ -161,6 +170,21 @@ def _prioritized(
                 pinv[p, :] = _cho_solve(chol, jp[:, p] * w[p])
             v += _matvec(pinv, res)
             proj -= _matmul(pinv, jp)
+    if z.size and last >= 0:  # W z - W Aᵀ (A W Aᵀ + λ²I)⁻¹ A W z, A every level's rows
+        rows = a[starts[first] : starts[last + 1]]
+        chol = _damped_gram_factor(rows, w, lam2, g)
+        y = g[: rows.shape[0], g.shape[1] - 1]
+        for i in range(rows.shape[0]):
+            s = 0.0
+            for p in range(n):
+                s += rows[i, p] * w[p] * z[p]
+            y[i] = s
+        _cho_solve_inplace(chol, y)
+        for p in range(n):
+            s = 0.0
+            for i in range(rows.shape[0]):
+                s += rows[i, p] * y[i]
+            v[p] += w[p] * (z[p] - s)
 
 
 @nb.njit(**_JIT)
@@ -263,6 +287,7 @@ def operational_batch(
     dt: float,
     jac2: np.ndarray,
     xdot2: np.ndarray,
+    null: np.ndarray,
     lower: np.ndarray,
     upper: np.ndarray,
     v_b0: np.ndarray,
@@ -290,6 +315,7 @@ def operational_batch(
     Shapes: ``jac (B, m, n)``, ``error (B, m)`` (the task error from ``q_b``
     [m], turned into the velocity (22) ``e/‖e‖·min(h, ‖e‖/dt)``), ``jac2
     (B, m2, n)``, ``xdot2 (B, m2)`` (a second task, ``m2 = 0`` for none),
+    ``null (B, n)`` (a joint velocity for the null space of the tasks, ``(B, 0)`` for none),
     box ``(B, n)``, ``rows (B, k, n)``, ``row_limits``/``inside (B, k)``.
     """
     big_b, m, n = jac.shape
@@ -324,7 +350,7 @@ def operational_batch(
         a[m : m + m2] = jac2[b]
         xd[m : m + m2] = xdot2[b]
         starts[0], starts[1], starts[2], starts[3] = 0, 0, m, m + m2
-        _prioritized(a[: m + m2], xd[: m + m2], starts, w, lam2, v_b, gram)
+        _prioritized(a[: m + m2], xd[: m + m2], starts, w, lam2, null[b], v_b, gram)
         _exceedances(v_b, up, down, rows[b], room, ex)
         pj = passive_j[b]
         po = passive_o[b]
@@ -358,7 +384,7 @@ def operational_batch(
                 starts[0], starts[1], starts[2], starts[3] = 0, kp, kp + m, kp + m + m2
                 for i in range(n):
                     wp[i] = 0.0 if pj[i] else w[i]
-                _prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, v_b, gram)
+                _prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, null[b], v_b, gram)
                 _exceedances(v_b, up, down, rows[b], room, ex)
         most = max(most, it)
         v_b_out[b] = v_b

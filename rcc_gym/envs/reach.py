@@ -11,11 +11,16 @@ Action space
     ``action_type="operational"`` (default): ``Box(-1, 1, (m,), float32)``, an
     end-effector velocity ``ẋ = ee_speed·a`` [m/s] (m = 2 for the planar arm:
     x, y; m = 3 otherwise). ``"joint_velocity"``: ``Box(-1, 1, (n,), float32)``,
-    ``v = a·v_max`` for ``a > 0`` and ``-a·v_min`` for ``a < 0`` [rad/s]. Actions
+    ``v = a·v_max`` for ``a > 0`` and ``-a·v_min`` for ``a < 0`` [rad/s].
+    ``"hybrid"``: ``Box(-1, 1, (m + n,), float32)``, both at once: an
+    end-effector velocity ``ẋ`` (the first ``m`` entries) on top of a joint
+    velocity ``v_q`` (the last ``n``), ``v = v_q + J⁺ẋ`` — the joint part picks
+    the posture, which end-effector actions leave to the inverse kinematics. Actions
     outside the box are clipped; NaN/inf, a wrong shape or a non-real dtype
     raise :class:`~rcc_gym.errors.InvalidActionError` and leave the state unchanged.
     The raw arm maps an operational action with a damped pseudo-inverse
-    ``v = Jᵀ(JJᵀ + λ²I)⁻¹ẋ``, ``λ = 1e-3``, and nothing else.
+    ``v = Jᵀ(JJᵀ + λ²I)⁻¹ẋ``, ``λ = 1e-3``, and nothing else (a hybrid one
+    adds ``v_q``).
 
 Observation space (``Box(-b, b, (2n + 3m,), float32)``, ``b`` from :data:`OBS_BOUNDS`)
 
@@ -83,7 +88,8 @@ from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateE
 from rcc_gym.robots.kinematics import ArmKinematics
 from rcc_gym.robots.specs import RobotSpec
 
-ActionType = Literal["operational", "joint_velocity"]
+ActionType = Literal["operational", "joint_velocity", "hybrid"]
+ACTION_TYPES: tuple[ActionType, ...] = ("operational", "joint_velocity", "hybrid")
 
 VIOLATION_TOLERANCE = {"position": 1e-9, "velocity": 1e-9, "acceleration": 1e-6, "collision": 0.0}
 """Slack before a step counts as a violation: [rad], [rad/s], [rad/s²], [m].
@@ -108,7 +114,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Args:
         robot: the arm (:mod:`rcc_gym.robots.specs`).
-        action_type: ``"operational"`` or ``"joint_velocity"``.
+        action_type: ``"operational"``, ``"joint_velocity"`` or ``"hybrid"``.
         dt: control period [s].
         ee_speed: end-effector speed [m/s] of a unit operational action; the robot's by default.
         distance_weight: reward weight of the distance to the target [1/m].
@@ -139,8 +145,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         width: int = 480,
         height: int = 480,
     ) -> None:
-        if action_type not in ("operational", "joint_velocity"):
-            raise InvalidConfigError(f"action_type must be 'operational' or 'joint_velocity', got {action_type!r}")
+        if action_type not in ACTION_TYPES:
+            raise InvalidConfigError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
         if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and np.isfinite(dt) and 0.0 < dt <= 1.0):
             raise InvalidConfigError(f"dt must be a number in (0, 1] s, got {dt!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
@@ -177,7 +183,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         self.m = len(robot.task_axes)
         self._target_mocap = self.model.body("target").mocapid[0] if _has_body(self.model, "target") else -1
 
-        act_dim = self.m if action_type == "operational" else self.n
+        act_dim = {"operational": self.m, "joint_velocity": self.n, "hybrid": self.m + self.n}[action_type]
         self.action_space = spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
         bound = np.concatenate(
             [np.full(self.n, OBS_BOUNDS[0]), np.full(self.n, OBS_BOUNDS[1]), np.full(3 * self.m, OBS_BOUNDS[2])]
@@ -305,11 +311,24 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         """End-effector velocity [m/s] asked by an operational action in [-1, 1]."""
         return action * self.ee_speed
 
+    def hybrid_request(self, action: np.ndarray, jacobian: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(ẋ + J·v_q, v_q)`` of a hybrid action (..., m + n), broadcasting.
+
+        The end-effector velocity [m/s] that the command ``v_q + J⁺ẋ`` makes,
+        the joint part's own motion included, and the joint part [rad/s].
+        """
+        v_q = self.joint_velocity_request(action[..., self.m :])
+        return self.ee_velocity_request(action[..., : self.m]) + (jacobian @ v_q[..., None])[..., 0], v_q
+
     def raw_command(self, action: np.ndarray) -> FloatArray:
         """The unconstrained command of the raw arm for a validated action [rad/s]."""
         if self.action_type == "joint_velocity":
             return self.joint_velocity_request(action)
-        return raw_operational_command(self.kinematics.ee_jacobian(self.data), self.ee_velocity_request(action))
+        jacobian = self.kinematics.ee_jacobian(self.data)
+        if self.action_type == "hybrid":
+            ee, joints = action[: self.m], action[self.m :]
+            return raw_operational_command(jacobian, self.ee_velocity_request(ee)) + self.joint_velocity_request(joints)
+        return raw_operational_command(jacobian, self.ee_velocity_request(action))
 
     # -- state -------------------------------------------------------------------------
 

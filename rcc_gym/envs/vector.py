@@ -174,7 +174,7 @@ class ArmReachVectorEnv(VectorEnv):
         self._pair_bodies = model.geom_bodyid[self.pairs[:, 0]] if p else np.zeros(0, dtype=int)
         self._pair_body_ids = [int(b) for b in self._pair_bodies]
         # what the filter needs at q(k)
-        self._need_jac = arm.action_type == "operational"
+        self._need_jac = arm.action_type != "joint_velocity"
         self._need_obstacles = self.filter is not None and p > 0
 
         # per-env state
@@ -478,21 +478,28 @@ class ArmReachVectorEnv(VectorEnv):
 
     def _command(self, act: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
         """Joint commands (N, n) [rad/s] for validated actions, and the filter's info entries."""
-        arm, lim = self.arm, self.arm.limits
-        operational = arm.action_type == "operational"
-        jac = self._jac[:, self._task_axes, : self.n] if operational else None
+        arm, lim, m = self.arm, self.arm.limits, self.m
+        kind = arm.action_type
+        jac = self._jac[:, self._task_axes, : self.n] if kind != "joint_velocity" else None
         if self.filter is None:
-            if operational:
+            if kind == "operational":
                 raw = raw_operational_command(jac, arm.ee_velocity_request(act))
+            elif kind == "hybrid":
+                raw = raw_operational_command(jac, arm.ee_velocity_request(act[:, :m]))
+                raw += arm.joint_velocity_request(act[:, m:])
             else:
                 raw = arm.joint_velocity_request(act)
             if self.filter_name == "clip":
                 raw = np.clip(raw, lim.v_min, lim.v_max)
             return raw, {}
         obstacles = self._obstacles() if self._need_obstacles else None
-        if operational:
+        if kind == "operational":
             target = self._site_pos[:, self._task_axes] + act * arm.ee_speed * arm.dt
             res = self.filter.operational(self.q, self.v, jac, target, self._forward, obstacles)
+        elif kind == "hybrid":  # as SafetyFilter: ẋ + J·v_q, with v_q in the null space
+            xdot, v_q = arm.hybrid_request(act, jac)
+            target = self._site_pos[:, self._task_axes] + xdot * arm.dt
+            res = self.filter.operational(self.q, self.v, jac, target, self._forward, obstacles, null_velocity=v_q)
         else:
             v_des = arm.joint_velocity_request(act)
             res = self.filter.joint_velocity(self.q, self.v, v_des, obstacles)

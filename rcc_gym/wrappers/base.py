@@ -10,7 +10,7 @@ import numpy as np
 
 from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.envs.reach import ArmReachEnv
+from rcc_gym.envs.reach import ACTION_TYPES, ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
 
 
@@ -26,12 +26,18 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
     """
 
     name = "base"
+    action_types: tuple[str, ...] = ACTION_TYPES
+    """The env action types this filter takes (others are refused at construction)."""
 
     def __init__(self, env: gym.Env, **kwargs: Any) -> None:
         gym.utils.RecordConstructorArgs.__init__(self, **kwargs)
         gym.Wrapper.__init__(self, env)
         if not isinstance(env, ArmReachEnv):
             raise InvalidConfigError(f"{type(self).__name__} must wrap an ArmReachEnv directly, got {env!r}")
+        if env.action_type not in self.action_types:
+            raise InvalidConfigError(
+                f"{type(self).__name__} takes action_type in {self.action_types}, got {env.action_type!r}"
+            )
         self.arm: ArmReachEnv = env
         self.command_seconds = 0.0  # wall time spent in command(), for benchmarks (kept out of info)
         self.command_calls = 0

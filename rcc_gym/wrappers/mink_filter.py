@@ -83,6 +83,7 @@ class MinkFilter(CommandFilter):
     """
 
     name = "mink"
+    action_types = ("operational", "joint_velocity")
 
     def __init__(
         self,

@@ -82,6 +82,7 @@ class QPFilter(CommandFilter):
     """
 
     name = "qp"
+    action_types = ("operational", "joint_velocity")
 
     def __init__(
         self,

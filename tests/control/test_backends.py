@@ -69,17 +69,19 @@ def assert_same(a, b, atol: float = 1e-7) -> None:
     law=st.sampled_from(LAWS),
     stop_test=st.sampled_from(("paper", "bound")),
     with_obstacles=st.booleans(),
+    with_null=st.booleans(),
 )
 def test_compiled_operational_equals_numpy(
-    seed: int, n: int, m: int, displaced: str, law: str, stop_test: str, with_obstacles: bool
+    seed: int, n: int, m: int, displaced: str, law: str, stop_test: str, with_obstacles: bool, with_null: bool
 ) -> None:
-    _, lim, dt, q, v_prev, jac, target, forward, obstacles = _problem(seed, n, m, batch=6, pairs=3)
+    rng, lim, dt, q, v_prev, jac, target, forward, obstacles = _problem(seed, n, m, batch=6, pairs=3)
     obstacles = obstacles if with_obstacles else None
+    null = rng.normal(size=q.shape) if with_null else None
     kw = {"displaced": displaced, "law": law, "stop_test": stop_test, "ex_max": 20.0}
     compiled = RccFilter(lim, dt, backend="compiled", **kw)  # type: ignore[arg-type]
     reference = RccFilter(lim, dt, backend="numpy", **kw)  # type: ignore[arg-type]
-    whole = compiled.operational(q, v_prev, jac, target, forward, obstacles)
-    assert_same(whole, reference.operational(q, v_prev, jac, target, forward, obstacles))
+    whole = compiled.operational(q, v_prev, jac, target, forward, obstacles, null_velocity=null)
+    assert_same(whole, reference.operational(q, v_prev, jac, target, forward, obstacles, null_velocity=null))
     for b in range(q.shape[0]):  # one state through the kernel: bit for bit the batch element
         one_obstacles = None
         if obstacles is not None:
@@ -90,7 +92,10 @@ def test_compiled_operational_equals_numpy(
                 jacobian=obstacles.jacobian[b],
                 point=obstacles.point[b],
             )
-        one = compiled.operational(q[b], v_prev[b], jac[b], target[b], lambda x, b=b: forward(x)[b], one_obstacles)
+        one = compiled.operational(
+            q[b], v_prev[b], jac[b], target[b], lambda x, b=b: forward(x)[b], one_obstacles,
+            null_velocity=None if null is None else null[b],
+        )  # fmt: skip
         np.testing.assert_array_equal(one.command, whole.command[b])
         assert float(one.p) == float(whole.p[b])
 
@@ -112,8 +117,9 @@ def test_backends_agree_on_the_wall_scene() -> None:
         action = rng.uniform(-1.0, 1.0, 3)
         obstacles, jac = arm.obstacle_pairs(), kin.ee_jacobian(arm.data)
         target = env.desired_target(arm.check_action(action))
-        a = compiled.operational(arm.q, arm.v, jac, target, kin.forward, obstacles)
-        b = reference.operational(arm.q, arm.v, jac, target, kin.forward, obstacles)
+        null = rng.uniform(-1.0, 1.0, arm.n)  # through the passive iterations too
+        a = compiled.operational(arm.q, arm.v, jac, target, kin.forward, obstacles, null_velocity=null)
+        b = reference.operational(arm.q, arm.v, jac, target, kin.forward, obstacles, null_velocity=null)
         assert_same(a, b)
         iterations.append(a.iterations)
         env.step(action)

@@ -32,7 +32,7 @@ ENV_KWARGS: dict[str, dict[str, Any]] = {
 }
 ALL_IDS = tuple(ENV_KWARGS)
 BUILTIN_IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
-ACTION_TYPES = ("operational", "joint_velocity")
+ACTION_TYPES = ("operational", "joint_velocity", "hybrid")
 WALL_ID = "RCC-7R-Wall-v0"
 
 # Tolerances of the independent check below, stated once. The executed motion is

@@ -144,7 +144,7 @@ def test_without_filter_limits_are_violated(env_id: str, action_type: str) -> No
     assert_consistent(rec)
     assert rec.env_costs["position"] > 0 and rec.found["position"] > 0
     assert rec.env_costs["acceleration"] > 0 and rec.found["acceleration"] > 0
-    if action_type == "operational":
+    if action_type != "joint_velocity":
         # The damped pseudo-inverse asks for any joint speed; a joint-velocity action is scaled by v_max.
         assert rec.env_costs["velocity"] > 0 and rec.found["velocity"] > 0
     else:

@@ -58,6 +58,10 @@ def test_unstoppable_state_brakes_at_maximum_then_recovers(env_id: str, action_t
         else:
             error = arm.target - arm.ee_position  # P-control to a target reached at mid-range
             action = np.clip(error / 0.05, -1.0, 1.0).astype(np.float32)
+            if action_type == "hybrid":  # and the joint asked back into its range
+                back = np.zeros(arm.n, np.float32)
+                back[j] = -side
+                action = np.concatenate([action, back])
         obs, reward, terminated, truncated, info = env.step(action)
         assert np.all(np.isfinite(arm.v)) and np.all(np.isfinite(obs)), "the command must never be NaN"
         # the velocity and acceleration limits hold at every step, even while the position limit cannot
