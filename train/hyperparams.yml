@@ -36,11 +36,10 @@ sac:
 # 5-6k steps/s on this 2-core CPU with two runs side by side, against ~400 for
 # SAC, where each gradient step is the cost. 64 envs x 64 steps = 4096 samples
 # per update, 10 epochs of minibatches of 512 (80 gradient steps per update).
-# On the reach tasks the reward gets a success bonus of 1 per step within 2 cm
-# (success_bonus; the success criterion is unchanged) and the learning rate
-# decays linearly to 0: on RCC-7R-Reach-v0 through the filter these two took the
-# final success from 0.24 to 0.86. At the wall the bonus is 0.1 and the rate
-# constant. With the filter, q_b is the damped centre (filter_kwargs; a raw run
+# The reward gets a success bonus per step within 2 cm (success_bonus; the
+# success criterion is unchanged) and the learning rate decays linearly to 0:
+# on RCC-7R-Reach-v0 through the filter these two took the final success from
+# 0.24 to 0.86. At the wall the bonus is 0.1 (1 drowned the distance term). With the filter, q_b is the damped centre (filter_kwargs; a raw run
 # ignores it), which stops the self-motion that operational actions cannot address.
 # Results of the 6 M-step runs: README, "Reinforcement learning".
 ppo:
@@ -66,7 +65,6 @@ ppo:
     <<: *ppo
   RCC-7R-Wall-v0:          # measured alternatives: README, "Reinforcement learning"
     <<: *ppo
-    learning_rate: 3.0e-4  # constant: the decay measured worse here (0.25 against 0.57)
-    env_kwargs:            # bonus 0.1: 0.66 / 0.73 (seeds 0 / 1); none: 0.51 (seed 0)
+    env_kwargs:            # bonus 0.1 with the decay: 0.84 / 0.83 (seeds 0 / 1); constant lr: 0.66 / 0.73
       success_bonus: 0.1
       filter_kwargs: {displaced: damped_centre}
