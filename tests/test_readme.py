@@ -73,9 +73,9 @@ def test_training_recipe_quoted_in_the_readme_is_the_file():
         assert block["n_steps"] * block["n_envs"] == 4096 and 4096 // block["batch_size"] * block["n_epochs"] == 80
         assert block["env_kwargs"]["filter_kwargs"] == {"displaced": "damped_centre"}
         reach = env_id != "RCC-7R-Wall-v0"
-        assert block["learning_rate"] == ("lin_3e-4" if reach else 3e-4)
+        assert block["learning_rate"] == "lin_3e-4"
         assert block["env_kwargs"].get("success_bonus") == (1.0 if reach else 0.1)
-    assert "decays linearly from 3e-4 to 0" in README and "success bonus of 1 per" in README
-    assert "constant 3e-4 and the bonus 0.1" in README
+    assert "The learning rate decays linearly from 3e-4\nto 0" in README
+    assert "1 on the reach\ntasks, 0.1 at the wall" in README
     assert 'filter_kwargs={"displaced": "damped_centre"}' in README
     assert "default 0" in README and '`RccFilter(..., backend="numpy")`' in README
