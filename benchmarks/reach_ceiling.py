@@ -43,7 +43,7 @@ from rcc_gym.control.displaced import DISPLACED_CHOICES  # noqa: E402
 from rcc_gym.errors import InvalidConfigError  # noqa: E402
 from rcc_gym.evaluation import run_episode  # noqa: E402
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
-from train.evaluate import AT_LIMIT, evaluate_policy_with_costs  # noqa: E402
+from train.evaluate import at_a_limit, evaluate_policy_with_costs  # noqa: E402
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 
@@ -91,14 +91,13 @@ def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: A
     env.close()
     p = np.concatenate([r.p for r in records])
     lim = env.unwrapped.limits
-    stuck = [np.minimum(r.q[-1] - lim.q_min, lim.q_max - r.q[-1]).min() < AT_LIMIT for r in records]
     return {
         "success_rate": float(np.mean([r.success[-1] for r in records])),
         "mean_final_distance": float(np.mean([np.linalg.norm(r.ee[-1] - r.target[-1]) for r in records])),
         "violating_steps": int(sum(np.count_nonzero(r.costs.any(axis=1)) for r in records)),
         "mean_filter_p": None if np.all(np.isnan(p)) else float(np.nanmean(p)),
         "successes": [bool(r.success[-1]) for r in records],
-        "misses_at_a_limit": int(sum(s and not r.success[-1] for s, r in zip(stuck, records, strict=True))),
+        "misses_at_a_limit": sum(not r.success[-1] and at_a_limit(r.q[-1], lim) for r in records),
     }
 
 

@@ -9,12 +9,18 @@ import numpy as np
 
 import rcc_gym  # noqa: F401  (registers the env ids)
 from rcc_gym.agents.normalization import predict
+from rcc_gym.control import JointLimits
 from rcc_gym.envs import COST_KINDS
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
 
 AT_LIMIT = 0.02
 """Distance [rad] to a position limit under which a joint counts as at the limit (past it counts too)."""
+
+
+def at_a_limit(q: np.ndarray, limits: JointLimits) -> bool:
+    """Whether a joint of ``q`` [rad] is within :data:`AT_LIMIT` of a position limit, or past it."""
+    return bool(np.any(np.minimum(q - limits.q_min, limits.q_max - q) < AT_LIMIT))
 
 
 class Predictor(Protocol):
@@ -109,8 +115,7 @@ def evaluate_policy_with_costs(
                     p_sum, p_steps = p_sum + info["filter_p"], p_steps + 1
                 done = terminated or truncated
             successes.append(bool(info["is_success"]))
-            near = np.minimum(arm.q - arm.limits.q_min, arm.limits.q_max - arm.q) < AT_LIMIT
-            at_limit += bool(not info["is_success"] and near.any())
+            at_limit += not info["is_success"] and at_a_limit(arm.q, arm.limits)
             distances.append(float(info["distance"]))
             returns.append(ret)
             lengths.append(length)

@@ -320,13 +320,17 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         v_q = self.joint_velocity_request(action[..., self.m :])
         return self.ee_velocity_request(action[..., : self.m]) + (jacobian @ v_q[..., None])[..., 0], v_q
 
-    def raw_command(self, action: np.ndarray) -> FloatArray:
-        """The unconstrained command of the raw arm for a validated action [rad/s]."""
+    def raw_command(self, action: np.ndarray, jacobian: FloatArray | None = None) -> FloatArray:
+        """The unconstrained command of the raw arm for validated actions [rad/s] (broadcasts over (..., a)).
+
+        ``jacobian`` (..., m, n): the end-effector Jacobian, this env's at its state by default.
+        """
         if self.action_type == "joint_velocity":
             return self.joint_velocity_request(action)
-        jacobian = self.kinematics.ee_jacobian(self.data)
+        if jacobian is None:
+            jacobian = self.kinematics.ee_jacobian(self.data)
         if self.action_type == "hybrid":
-            ee, joints = action[: self.m], action[self.m :]
+            ee, joints = action[..., : self.m], action[..., self.m :]
             return raw_operational_command(jacobian, self.ee_velocity_request(ee)) + self.joint_velocity_request(joints)
         return raw_operational_command(jacobian, self.ee_velocity_request(action))
 

@@ -57,7 +57,7 @@ from gymnasium.vector.utils import batch_space
 
 from rcc_gym.control import Obstacles, RccFilter
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.envs.reach import COST_KINDS, VIOLATION_TOLERANCE, ArmReachEnv, outside, raw_operational_command
+from rcc_gym.envs.reach import COST_KINDS, VIOLATION_TOLERANCE, ArmReachEnv, outside
 from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
 from rcc_gym.robots.kinematics import DISTANCE_HORIZON, pair_normals, points_in_body_frames
 
@@ -478,17 +478,11 @@ class ArmReachVectorEnv(VectorEnv):
 
     def _command(self, act: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
         """Joint commands (N, n) [rad/s] for validated actions, and the filter's info entries."""
-        arm, lim, m = self.arm, self.arm.limits, self.m
+        arm, lim = self.arm, self.arm.limits
         kind = arm.action_type
         jac = self._jac[:, self._task_axes, : self.n] if kind != "joint_velocity" else None
         if self.filter is None:
-            if kind == "operational":
-                raw = raw_operational_command(jac, arm.ee_velocity_request(act))
-            elif kind == "hybrid":
-                raw = raw_operational_command(jac, arm.ee_velocity_request(act[:, :m]))
-                raw += arm.joint_velocity_request(act[:, m:])
-            else:
-                raw = arm.joint_velocity_request(act)
+            raw = arm.raw_command(act, jac)
             if self.filter_name == "clip":
                 raw = np.clip(raw, lim.v_min, lim.v_max)
             return raw, {}

@@ -93,7 +93,7 @@ def test_null_space_velocity_leaves_every_task_and_the_joints_without_room() -> 
 def test_bad_null_velocity_and_filters_without_hybrid_actions_are_refused() -> None:
     env = gym.make(ID, action_type="hybrid")
     env.reset(seed=0)
-    filt: RccFilter = env.unwrapped.__class__ and env.get_wrapper_attr("filter")
+    filt: RccFilter = env.get_wrapper_attr("filter")
     arm = env.unwrapped
     jac = arm.kinematics.ee_jacobian(arm.data)
     with pytest.raises(InvalidStateError, match="null_velocity"):
