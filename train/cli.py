@@ -37,6 +37,7 @@ import rcc_gym
 from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers import ActionRepeat
+from train.curriculum import greedy_misses, parse_hard_starts
 from train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
 
 EVAL_SEED_OFFSET = 1_000_000
@@ -124,6 +125,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         raise InvalidConfigError(f"vec_env must be 'dummy' or 'batched', got {vec_env!r}")
     if vec_env == "batched" and action_repeat > 1:
         raise InvalidConfigError("action_repeat > 1 needs vec_env: dummy (ActionRepeat wraps single envs)")
+    hard_starts = parse_hard_starts(block.get("hard_starts"))
+    if hard_starts is not None and vec_env != "batched":
+        raise InvalidConfigError("hard_starts needs vec_env: batched (the batched env replays the pool)")
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
     env_kwargs |= block.get("env_kwargs") or {}
     algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
@@ -137,8 +141,21 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     (out / "config.yml").write_text(yaml.safe_dump(config, sort_keys=False))
 
     torch.set_num_threads(args.threads)
+    record = {"env": args.env, "algo": args.algo, "safety_filter": args.safety_filter, "seed": args.seed}
+    curriculum: dict[str, Any] = {}
+    pool_record = None
+    if hard_starts is not None:
+        t_pool = time.perf_counter()
+        pool = greedy_misses(args.env, *hard_starts, seed=args.seed, **env_kwargs)
+        curriculum = {"start_pool": pool}
+        pool_record = {
+            "episodes": hard_starts[0],
+            "fraction": hard_starts[1],
+            "misses": len(pool.starts),
+            "wall_clock_s": round(time.perf_counter() - t_pool, 2),
+        }
     if vec_env == "batched":  # one batched env (rcc_gym.envs.vector): kinematics and filter in one call
-        venv = make_sb3_vec_env(args.env, n_envs, seed=args.seed, **env_kwargs)
+        venv = make_sb3_vec_env(args.env, n_envs, seed=args.seed, **env_kwargs, **curriculum)
     else:
         repeat_kwargs: dict[str, Any] = {}
         if action_repeat > 1:
@@ -157,7 +174,6 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     model.training_env_kwargs = env_kwargs
     model.set_logger(configure(str(out / "tb"), (["stdout"] if args.verbose else []) + ["tensorboard", "csv"]))
 
-    record = {"env": args.env, "algo": args.algo, "safety_filter": args.safety_filter, "seed": args.seed}
     counter = ViolationCounter()
     evaluator = CostEvalCallback(
         args.env,
@@ -199,6 +215,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "final_eval_wall_clock_s": round(time.perf_counter() - t1, 2),
         "fps": round(model.num_timesteps / wall_clock, 1) if wall_clock > 0 else None,
         "interrupted": interrupted,
+        "hard_starts": pool_record,
         "final_success_rate": final["success_rate"],
         "mean_final_distance": final["mean_final_distance"],
         "violations_train": {k: counter.counts[k] for k in COST_KINDS},

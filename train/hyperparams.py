@@ -18,6 +18,10 @@ key                       meaning
                           observations and returns), or its options as a mapping or a
                           ``"dict(norm_obs=True, norm_reward=False)"`` string; ``gamma``
                           is the block's. Default ``false``.
+``hard_starts``           ``{episodes: E, fraction: f}``: a start curriculum
+                          (``train.curriculum``): training resets replay, with
+                          probability ``f``, the episodes among ``E`` that a greedy
+                          controller misses. Needs ``vec_env: batched``. Default none.
 ========================  ==========================================================
 
 Values in zoo notation are converted: ``policy_kwargs`` may be a string such
@@ -42,7 +46,16 @@ from rcc_gym.errors import InvalidConfigError
 ALGOS = ("ppo", "sac")
 """Algorithms this package trains."""
 
-OWN_KEYS = ("policy", "n_envs", "n_timesteps", "env_kwargs", "action_repeat", "vec_env", "normalize")
+OWN_KEYS = (
+    "policy",
+    "n_envs",
+    "n_timesteps",
+    "env_kwargs",
+    "action_repeat",
+    "vec_env",
+    "normalize",
+    "hard_starts",
+)
 """Keys of a block that are not passed to the algorithm's constructor."""
 
 NORMALIZE_OPTIONS: dict[str, type] = {

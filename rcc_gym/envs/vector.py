@@ -40,12 +40,18 @@ state and target from its own generator in the same order as
 The batched filters are ``"rcc"``, ``"intuitive"``, ``"clip"`` and the raw arm
 (``None``/``"none"``); ``"qp"`` and ``"mink"`` solve one problem per env: use
 ``vectorization_mode="sync"`` for them.
+
+A :class:`StartPool` (``start_pool=``) makes a share of the resets replay
+given episodes (start and target configurations) instead of drawing new
+ones: a training curriculum (``train.curriculum`` fills it with the starts
+that a greedy controller misses). Evaluations use envs without one.
 """
 
 from __future__ import annotations
 
 import time
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
@@ -67,6 +73,23 @@ BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
 Seeds = int | Sequence[int | None] | None
 
 
+@dataclass(frozen=True)
+class StartPool:
+    """Episodes that a reset replays with probability ``fraction`` (otherwise it draws a new one).
+
+    Attributes:
+        starts: start configurations [rad], (P, n).
+        target_configurations: the configurations [rad] whose end effector is
+            each episode's target, (P, n).
+        fraction: probability in [0, 1] that a reset draws from the pool
+            (uniformly, from the env's own generator).
+    """
+
+    starts: FloatArray
+    target_configurations: FloatArray
+    fraction: float
+
+
 class ArmReachVectorEnv(VectorEnv):
     r"""``num_envs`` arm-reaching envs stepped in one batch (see the module docstring).
 
@@ -79,6 +102,8 @@ class ArmReachVectorEnv(VectorEnv):
             paper's for that arm (:data:`~rcc_gym.envs.registration.PAPER_FILTER_OPTIONS`).
         max_episode_steps: truncation after this many steps, ``None`` for never.
         autoreset_mode: as :class:`gymnasium.vector.SyncVectorEnv`.
+        start_pool: episodes that resets without ``options`` replay
+            (:class:`StartPool`), or ``None`` (every reset draws anew).
         env_kwargs: the arguments of :func:`~rcc_gym.envs.registration.make_env`
             for the arm (``model_path``, ...) and of :class:`ArmReachEnv`
             (``action_type``, ``dt``, ...). ``render_mode`` may be ``None`` or
@@ -104,6 +129,7 @@ class ArmReachVectorEnv(VectorEnv):
         *,
         max_episode_steps: int | None = None,
         autoreset_mode: str | AutoresetMode = AutoresetMode.NEXT_STEP,
+        start_pool: StartPool | None = None,
         **env_kwargs: Any,
     ) -> None:
         from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS, make_env
@@ -144,6 +170,7 @@ class ArmReachVectorEnv(VectorEnv):
                 options = {"scheme": "algorithm1"} | options
             self.filter = RccFilter(arm.limits, arm.dt, **options)
 
+        self.start_pool = self._check_pool(start_pool)
         self.num_envs = int(num_envs)
         self.max_episode_steps = None if max_episode_steps is None else int(max_episode_steps)
         self.render_mode = arm.render_mode
@@ -299,6 +326,27 @@ class ArmReachVectorEnv(VectorEnv):
 
     # -- resets --------------------------------------------------------------------
 
+    def _check_pool(self, pool: StartPool | None) -> StartPool | None:
+        if pool is None:
+            return None
+        if not isinstance(pool, StartPool):
+            raise InvalidConfigError(f"start_pool must be a StartPool or None, got {type(pool).__name__}")
+        lim, n = self.arm.limits, self.arm.n
+        arrays = {}
+        for name in ("starts", "target_configurations"):
+            arr = np.asarray(getattr(pool, name), dtype=np.float64)
+            if arr.ndim != 2 or arr.shape[0] < 1 or arr.shape[1] != n:
+                raise InvalidConfigError(f"start_pool.{name} must have shape (P >= 1, {n}), got {arr.shape}")
+            if not np.all((arr >= lim.q_min) & (arr <= lim.q_max)):
+                raise InvalidConfigError(f"start_pool.{name} must lie within the joint position limits")
+            arrays[name] = arr.copy()
+        if arrays["starts"].shape != arrays["target_configurations"].shape:
+            raise InvalidConfigError("start_pool.starts and start_pool.target_configurations must have the same shape")
+        fraction = pool.fraction
+        if isinstance(fraction, bool) or not isinstance(fraction, int | float) or not 0.0 <= fraction <= 1.0:
+            raise InvalidConfigError(f"start_pool.fraction must be a number in [0, 1], got {fraction!r}")
+        return StartPool(arrays["starts"], arrays["target_configurations"], float(fraction))
+
     def _rng(self, i: int) -> np.random.Generator:
         rng = self._rngs[i]
         if rng is None:
@@ -314,6 +362,13 @@ class ArmReachVectorEnv(VectorEnv):
             if seed is not None:
                 self._rngs[i], self._rng_seeds[i] = seeding.np_random(seed)
             rng = self._rng(i)
+            pool = self.start_pool
+            if pool is not None and q_opt is None and t_opt is None and rng.random() < pool.fraction:
+                k = rng.integers(len(pool.starts))
+                self.q[i], self.target_configuration[i] = pool.starts[k], pool.target_configurations[k]
+                kin.update(scratch, pool.target_configurations[k])
+                self.target[i] = kin.ee_position(scratch)
+                continue
             q = q_opt if q_opt is not None else self.arm.free_configuration(rng)
             if t_opt is not None:
                 target = t_opt
