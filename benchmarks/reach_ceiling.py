@@ -43,20 +43,10 @@ from rcc_gym.control.displaced import DISPLACED_CHOICES  # noqa: E402
 from rcc_gym.errors import InvalidConfigError  # noqa: E402
 from rcc_gym.evaluation import run_episode  # noqa: E402
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
+from train.curriculum import Proportional  # noqa: E402
 from train.evaluate import at_a_limit, evaluate_policy_with_costs  # noqa: E402
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
-
-
-class Proportional:
-    """``a = clip(gain·(x* − x)/ee_speed)`` from the observation's last ``m`` entries, with SB3's ``predict``."""
-
-    def __init__(self, env_id: str, gain: float) -> None:
-        arm = gym.make(env_id, safety_filter=None).unwrapped
-        self.m, self.scale = arm.m, gain / arm.ee_speed
-
-    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
-        return np.clip(self.scale * obs[-self.m :], -1.0, 1.0), None
 
 
 class JointSpaceOracle(Operator):
