@@ -18,9 +18,13 @@ AT_LIMIT = 0.02
 """Distance [rad] to a position limit under which a joint counts as at the limit (past it counts too)."""
 
 
-def at_a_limit(q: np.ndarray, limits: JointLimits) -> bool:
-    """Whether a joint of ``q`` [rad] is within :data:`AT_LIMIT` of a position limit, or past it."""
-    return bool(np.any(np.minimum(q - limits.q_min, limits.q_max - q) < AT_LIMIT))
+def at_a_limit(q: np.ndarray, limits: JointLimits) -> bool | np.ndarray:
+    """Whether a joint of ``q`` [rad] is within :data:`AT_LIMIT` of a position limit, or past it.
+
+    ``q`` of shape (n,) gives a bool, a batch (N, n) a bool array (N,).
+    """
+    near = np.any(np.minimum(q - limits.q_min, limits.q_max - q) < AT_LIMIT, axis=-1)
+    return bool(near) if near.ndim == 0 else near
 
 
 class Predictor(Protocol):
@@ -134,4 +138,64 @@ def evaluate_policy_with_costs(
         "successes": successes,
         "mean_filter_p": p_sum / p_steps if p_steps else None,
         "misses_at_a_limit": at_limit,
+    }
+
+
+def evaluate_batched(
+    model: Predictor,
+    env_id: str,
+    episodes: int,
+    seed: int,
+    num_envs: int = 500,
+    deterministic: bool = True,
+    **env_kwargs: Any,
+) -> dict[str, Any]:
+    """:func:`evaluate_policy_with_costs`'s success and distances on many episodes, in the batched env.
+
+    The same episodes (episode ``i`` seeded ``seed + i``) and, up to float
+    rounding, the same trajectories, ``num_envs`` at a time with one ``predict``
+    call per step for all of them: a 1000-episode evaluation in seconds, where
+    100 episodes have a standard error of up to 5 points. Batched filters only
+    (:data:`~rcc_gym.envs.vector.BATCHED_FILTERS`), one action per control period.
+
+    Returns:
+        ``episodes``, ``success_rate``, ``standard_error`` (binomial, of the
+        success rate), ``mean_final_distance`` [m], ``successes`` (one bool per
+        episode), ``misses_at_a_limit``, ``violating_steps`` (control periods
+        with a violation).
+    """
+    from gymnasium.vector import AutoresetMode
+
+    if not (isinstance(episodes, int) and episodes >= 1):
+        raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
+    if getattr(model, "action_repeat", 1) != 1:
+        raise InvalidConfigError(
+            "evaluate_batched holds no action over several periods: use evaluate_policy_with_costs"
+        )
+    steps = gym.spec(env_id).max_episode_steps
+    successes, distances, at_limit, violating = [], [], 0, 0
+    for begin in range(0, episodes, num_envs):
+        size = min(num_envs, episodes - begin)
+        venv = gym.make_vec(
+            env_id, size, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.DISABLED, **env_kwargs
+        )
+        batched = venv.unwrapped
+        obs, _ = venv.reset(seed=[seed + begin + i for i in range(size)])
+        for _ in range(steps):
+            obs, _, _, _, info = venv.step(predict(model, obs, deterministic))
+            violating += int(np.count_nonzero(info["cost"] > 0.0))
+        success = info["is_success"]
+        successes += success.tolist()
+        distances += info["distance"].tolist()
+        at_limit += int(np.count_nonzero(~success & at_a_limit(batched.q, batched.arm.limits)))
+        venv.close()
+    rate = float(np.mean(successes))
+    return {
+        "episodes": episodes,
+        "success_rate": rate,
+        "standard_error": float(np.sqrt(rate * (1.0 - rate) / episodes)),
+        "mean_final_distance": float(np.mean(distances)),
+        "successes": successes,
+        "misses_at_a_limit": at_limit,
+        "violating_steps": violating,
     }

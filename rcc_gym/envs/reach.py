@@ -37,7 +37,12 @@ Observation space (``Box(-b, b, (2n + 3m,), float32)``, ``b`` from :data:`OBS_BO
 Reward
     ``-distance_weight·‖x* - x‖ + success_bonus·[‖x* - x‖ < success_radius]``,
     a Python float (``success_bonus`` is 0 by default: the reward is the
-    negative distance [m]).
+    negative distance [m]). With ``joint_shaping = w`` (0 by default) a
+    training aid is added: ``w·(‖q(k) − q*‖ − ‖q(k+1) − q*‖)``, the step's
+    progress toward the configuration ``q*`` the target was drawn from
+    (``target_configuration``; none for a target given to ``reset``). It is
+    the difference of a potential, so a policy's return changes by a term
+    that depends on the start and end states only.
 
 Cost (Safety-Gymnasium style, in ``info``)
     ``cost_position``, ``cost_velocity``, ``cost_acceleration``,
@@ -119,6 +124,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         ee_speed: end-effector speed [m/s] of a unit operational action; the robot's by default.
         distance_weight: reward weight of the distance to the target [1/m].
         success_bonus: reward added on every step that ends within ``success_radius``.
+        joint_shaping: reward weight [1/rad] of the progress toward the target's configuration (above).
         success_radius: distance [m] below which ``is_success`` is true.
         start_margin: fraction of each joint range kept free at reset, in [0, 0.5).
         clearance: distance [m] from obstacles of the start and target configurations.
@@ -137,6 +143,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         ee_speed: float | None = None,
         distance_weight: float = 1.0,
         success_bonus: float = 0.0,
+        joint_shaping: float = 0.0,
         success_radius: float = 0.02,
         start_margin: float = 0.1,
         clearance: float = 0.05,
@@ -163,6 +170,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         self.success_bonus = float(success_bonus)
         if not np.isfinite(self.success_bonus):
             raise InvalidConfigError(f"success_bonus must be a finite number, got {success_bonus!r}")
+        self.joint_shaping = float(joint_shaping)
+        if not np.isfinite(self.joint_shaping):
+            raise InvalidConfigError(f"joint_shaping must be a finite number, got {joint_shaping!r}")
         self.success_radius = float(success_radius)
         self.start_margin = float(start_margin)
         self.clearance = float(clearance)
@@ -246,13 +256,17 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             "acceleration": float(outside(acc, lim.a_min, lim.a_max, tol["acceleration"])),
             "collision": float(bool(np.any(distances < -tol["collision"]))),
         }
+        shaping = 0.0
+        if self.joint_shaping and self.target_configuration is not None:
+            before = np.linalg.norm(self.q - self.target_configuration)
+            shaping = self.joint_shaping * (before - np.linalg.norm(q_next - self.target_configuration))
         self.q, self.v = q_next, v
         for kind, c in costs.items():
             self._totals[kind] += c
         info = self._info(costs)
         if distances.size:
             info["min_obstacle_distance"] = float(distances.min())
-        reward = -self.distance_weight * info["distance"] + self.success_bonus * info["is_success"]
+        reward = -self.distance_weight * info["distance"] + self.success_bonus * info["is_success"] + shaping
         terminated = self.terminate_on_collision and costs["collision"] > 0.0
         if self.render_mode == "human":
             self.render()

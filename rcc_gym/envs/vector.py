@@ -451,6 +451,7 @@ class ArmReachVectorEnv(VectorEnv):
         # execute (27) for the stepping envs; the resetting ones keep their state until reset
         lim, dt, tol = self.arm.limits, self.arm.dt, VIOLATION_TOLERANCE
         acc = (command - self.v) / dt
+        q_before = self.q.copy() if self.arm.joint_shaping else self.q
         q_next = self.q + command * dt
         if everyone:
             self.q, self.v = q_next, command
@@ -478,6 +479,10 @@ class ArmReachVectorEnv(VectorEnv):
         self._elapsed[stepping] += 1
         distance = self._distances()
         reward = -self.arm.distance_weight * distance + self.arm.success_bonus * (distance < self.arm.success_radius)
+        if self.arm.joint_shaping:  # NaN rows (targets given to reset) have no q*: no shaping
+            progress = np.linalg.norm(q_before - self.target_configuration, axis=-1)
+            progress -= np.linalg.norm(self.q - self.target_configuration, axis=-1)
+            reward = reward + self.arm.joint_shaping * np.nan_to_num(progress)
         rewards = np.where(stepping, reward, 0.0)
         terminated = stepping & (self.arm.terminate_on_collision & (costs[:, 3] > 0.0))
         truncated = np.zeros(big_n, dtype=bool)

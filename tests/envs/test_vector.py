@@ -304,3 +304,28 @@ def test_success_bonus_reward_matches_sync():
         np.testing.assert_allclose(rew_s, -info_s["distance"] + info_s["is_success"], rtol=0, atol=1e-12)
         bonus_steps += int(info_s["is_success"].sum())
     assert bonus_steps > 0
+
+
+def test_joint_shaping_reward_matches_sync_and_telescopes():
+    """The shaped reward, batched and single, across autoresets; its sum over an episode is the potential's change."""
+    w = 2.0
+    vec, sync = _pair("RCC-3R-Reach-v0", joint_shaping=w)
+    plain, _ = _pair("RCC-3R-Reach-v0")
+    _compare(vec, sync, _actions(vec.action_space))  # rewards equal at every step, autoresets included
+    actions = _actions(vec.action_space, steps=EPISODE)
+    vec.reset(seed=5)
+    plain.reset(seed=5)
+    q_star = vec.unwrapped.target_configuration.copy()
+    q0 = vec.unwrapped.q.copy()
+    extra = np.zeros(N)
+    for action in actions:
+        extra += vec.step(action)[1] - plain.step(action)[1]
+    q_end = vec.unwrapped.q
+    expected = w * (np.linalg.norm(q0 - q_star, axis=1) - np.linalg.norm(q_end - q_star, axis=1))
+    np.testing.assert_allclose(extra, expected, rtol=0, atol=1e-9)
+    assert np.abs(expected).max() > 1e-2  # the actions moved the joints: the check has something to see
+    vec.reset(seed=5, options={"target": np.array([0.5, 0.5])})  # a given target has no q*: no shaping
+    plain.reset(seed=5, options={"target": np.array([0.5, 0.5])})
+    np.testing.assert_allclose(vec.step(actions[0])[1], plain.step(actions[0])[1], rtol=0, atol=1e-12)
+    with pytest.raises(InvalidConfigError, match="joint_shaping"):
+        gym.make("RCC-3R-Reach-v0", joint_shaping=float("nan"))
