@@ -1,4 +1,4 @@
-"""The start curriculum: the batched env's StartPool and the pool of greedy misses (`hard_starts`)."""
+"""The start curriculum (the batched env's StartPool, the pool of greedy misses) and the batched evaluation."""
 
 from __future__ import annotations
 
@@ -16,6 +16,7 @@ from rcc_gym.envs.vector import StartPool  # noqa: E402
 from rcc_gym.errors import InvalidConfigError  # noqa: E402
 from train.cli import main  # noqa: E402
 from train.curriculum import CURRICULUM_SEED_OFFSET, Proportional, greedy_misses, parse_hard_starts  # noqa: E402
+from train.evaluate import evaluate_batched, evaluate_policy_with_costs  # noqa: E402
 
 ENV = "RCC-3R-Reach-v0"
 FILTER = {"safety_filter": "rcc", "filter_kwargs": {"displaced": "damped_centre"}}
@@ -147,3 +148,26 @@ def test_the_pool_comes_from_the_training_filter() -> None:
     filtered = greedy_misses(ENV, 128, 0.5, seed=0, **FILTER)
     raw = greedy_misses(ENV, 128, 0.5, seed=0, safety_filter="none")
     assert len(filtered.starts) > 2 * len(raw.starts)
+
+
+def test_batched_evaluation_is_the_single_env_evaluation() -> None:
+    """The same episodes give the same successes, distances and misses at a limit, 7 envs at a time."""
+    controller = Proportional(ENV, 5.0)
+    batched = evaluate_batched(controller, ENV, 30, 1_000_000, num_envs=7, **FILTER)
+    single = evaluate_policy_with_costs(controller, ENV, 30, 1_000_000, **FILTER)
+    assert batched["successes"] == single["successes"]
+    assert 0 < sum(single["successes"]) < 30  # both outcomes among these episodes
+    assert batched["misses_at_a_limit"] == single["misses_at_a_limit"] > 0
+    assert batched["mean_final_distance"] == pytest.approx(single["mean_final_distance"], abs=1e-9)
+    assert batched["violating_steps"] == single["violating_steps"] == 0
+    rate = single["success_rate"]
+    assert batched["standard_error"] == pytest.approx((rate * (1 - rate) / 30) ** 0.5)
+
+
+def test_batched_evaluation_refuses_what_it_cannot_do() -> None:
+    controller = Proportional(ENV, 5.0)
+    with pytest.raises(InvalidConfigError, match="episodes"):
+        evaluate_batched(controller, ENV, 0, 0)
+    controller.action_repeat = 4
+    with pytest.raises(InvalidConfigError, match="evaluate_policy_with_costs"):
+        evaluate_batched(controller, ENV, 2, 0)
