@@ -3,6 +3,7 @@
     python -m benchmarks.reach_ceiling [--episodes 100] [--gain 5]
     python -m benchmarks.reach_ceiling --env RCC-7R-Wall-v0 --policy runs/train/ppo-wall-rcc-s0/model.zip
     python -m benchmarks.reach_ceiling --displaced damped_centre --max-episode-steps 1000
+    python -m benchmarks.reach_ceiling --displaced damped_centre --batched --episodes 1000
 
 A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, −1, 1)``
 (operational actions), on the episodes that ``python -m train`` evaluates on
@@ -23,7 +24,10 @@ the straight joint path may just run into the wall). With ``--policy``, a traine
 evaluated on the same episodes (with its training run's action type), and
 the episodes it and the operational controller solve are compared; every
 row through the filter then uses the filter options of the policy's
-training run (``--displaced`` overrides them).
+training run (``--displaced`` overrides them). ``--batched --episodes 1000``
+runs the controller and the policy in the batched env (the same episodes,
+in seconds; the success rate with its binomial standard error) and leaves
+out the joint-space rows.
 """
 
 from __future__ import annotations
@@ -44,7 +48,7 @@ from rcc_gym.errors import InvalidConfigError  # noqa: E402
 from rcc_gym.evaluation import run_episode  # noqa: E402
 from train.cli import EVAL_SEED_OFFSET  # noqa: E402
 from train.curriculum import Proportional  # noqa: E402
-from train.evaluate import at_a_limit, evaluate_policy_with_costs  # noqa: E402
+from train.evaluate import at_a_limit, evaluate_batched, evaluate_policy_with_costs  # noqa: E402
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 
@@ -93,8 +97,11 @@ def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: A
 
 def _row(name: str, env_id: str, safety_filter: str, r: dict) -> str:
     p = "–" if r["mean_filter_p"] is None else f"{r['mean_filter_p']:.2f}"
+    success = f"{r['success_rate']:.2f}"
+    if "standard_error" in r:
+        success += f" ± {r['standard_error']:.2f}"
     return (
-        f"| {env_id} | {name} | {safety_filter} | {r['success_rate']:.2f} | {100 * r['mean_final_distance']:.1f} cm "
+        f"| {env_id} | {name} | {safety_filter} | {success} | {100 * r['mean_final_distance']:.1f} cm "
         f"| {r['misses_at_a_limit']} | {r['violating_steps']} | {p} |"
     )
 
@@ -114,6 +121,12 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--max-episode-steps", type=int, default=None, help="episode length [steps of 0.01 s] (default: the env's 300)"
     )
+    parser.add_argument(
+        "--batched",
+        action="store_true",
+        help="run the controller and the policy in the batched env (train.evaluate.evaluate_batched: "
+        "1000 episodes in seconds); no joint-space rows",
+    )
     args = parser.parse_args(argv)
     episode_kwargs = {}  # both filters
     if args.max_episode_steps is not None:
@@ -132,24 +145,30 @@ def main(argv: list[str] | None = None) -> None:
         results = {}
         for safety_filter in ("rcc", "none"):
             kwargs = rcc_kwargs if safety_filter == "rcc" else episode_kwargs
-            r = evaluate_policy_with_costs(
-                controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter, **kwargs
-            )
+            evaluate = evaluate_batched if args.batched else evaluate_policy_with_costs
+            r = evaluate(controller, env_id, args.episodes, EVAL_SEED_OFFSET, safety_filter=safety_filter, **kwargs)
             results[safety_filter] = r
             print(_row("proportional", env_id, safety_filter, r), flush=True)
+            if args.batched:
+                continue
             oracle = joint_space_ceiling(env_id, args.episodes, args.gain, safety_filter=safety_filter, **kwargs)
             print(_row("joint-space", env_id, safety_filter, oracle), flush=True)
         if args.policy:
             agent = PolicyAgent(gym.make(env_id), args.policy)
             action_kwargs = {"action_type": trained["action_type"]} if "action_type" in trained else {}
-            r = evaluate_policy_with_costs(
-                agent.model,
-                env_id,
-                args.episodes,
-                EVAL_SEED_OFFSET,
-                action_repeat=agent.action_repeat,
-                **(rcc_kwargs | action_kwargs),
-            )
+            if args.batched:
+                r = evaluate_batched(
+                    agent.model, env_id, args.episodes, EVAL_SEED_OFFSET, **(rcc_kwargs | action_kwargs)
+                )
+            else:
+                r = evaluate_policy_with_costs(
+                    agent.model,
+                    env_id,
+                    args.episodes,
+                    EVAL_SEED_OFFSET,
+                    action_repeat=agent.action_repeat,
+                    **(rcc_kwargs | action_kwargs),
+                )
             print(_row(args.policy, env_id, "rcc", r), flush=True)
             ours, theirs = np.array(r["successes"]), np.array(results["rcc"]["successes"])
             print(

@@ -150,19 +150,20 @@ def evaluate_batched(
     deterministic: bool = True,
     **env_kwargs: Any,
 ) -> dict[str, Any]:
-    """:func:`evaluate_policy_with_costs`'s success and distances on many episodes, in the batched env.
+    """:func:`evaluate_policy_with_costs` on many episodes, in the batched env.
 
     The same episodes (episode ``i`` seeded ``seed + i``) and, up to float
     rounding, the same trajectories, ``num_envs`` at a time with one ``predict``
-    call per step for all of them: a 1000-episode evaluation in seconds, where
-    100 episodes have a standard error of up to 5 points. Batched filters only
-    (:data:`~rcc_gym.envs.vector.BATCHED_FILTERS`), one action per control period.
+    call per step for all of them: 1000 episodes in seconds, where 100 leave
+    a standard error of up to 5 points on a success rate. Batched filters only
+    (:data:`~rcc_gym.envs.vector.BATCHED_FILTERS`), one action per control
+    period, episodes of ``max_episode_steps`` (``env_kwargs`` may set it).
 
     Returns:
         ``episodes``, ``success_rate``, ``standard_error`` (binomial, of the
         success rate), ``mean_final_distance`` [m], ``successes`` (one bool per
         episode), ``misses_at_a_limit``, ``violating_steps`` (control periods
-        with a violation).
+        with a violation), ``mean_filter_p`` (``None`` without an rcc filter).
     """
     from gymnasium.vector import AutoresetMode
 
@@ -172,8 +173,7 @@ def evaluate_batched(
         raise InvalidConfigError(
             "evaluate_batched holds no action over several periods: use evaluate_policy_with_costs"
         )
-    steps = gym.spec(env_id).max_episode_steps
-    successes, distances, at_limit, violating = [], [], 0, 0
+    successes, distances, at_limit, violating, p_sum, p_steps = [], [], 0, 0, 0.0, 0
     for begin in range(0, episodes, num_envs):
         size = min(num_envs, episodes - begin)
         venv = gym.make_vec(
@@ -181,9 +181,11 @@ def evaluate_batched(
         )
         batched = venv.unwrapped
         obs, _ = venv.reset(seed=[seed + begin + i for i in range(size)])
-        for _ in range(steps):
+        for _ in range(batched.max_episode_steps):
             obs, _, _, _, info = venv.step(predict(model, obs, deterministic))
             violating += int(np.count_nonzero(info["cost"] > 0.0))
+            if "filter_p" in info:
+                p_sum, p_steps = p_sum + float(info["filter_p"].sum()), p_steps + size
         success = info["is_success"]
         successes += success.tolist()
         distances += info["distance"].tolist()
@@ -198,4 +200,5 @@ def evaluate_batched(
         "successes": successes,
         "misses_at_a_limit": at_limit,
         "violating_steps": violating,
+        "mean_filter_p": p_sum / p_steps if p_steps else None,
     }

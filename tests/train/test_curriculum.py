@@ -160,6 +160,7 @@ def test_batched_evaluation_is_the_single_env_evaluation() -> None:
     assert batched["misses_at_a_limit"] == single["misses_at_a_limit"] > 0
     assert batched["mean_final_distance"] == pytest.approx(single["mean_final_distance"], abs=1e-9)
     assert batched["violating_steps"] == single["violating_steps"] == 0
+    assert batched["mean_filter_p"] == pytest.approx(single["mean_filter_p"], abs=1e-9)
     rate = single["success_rate"]
     assert batched["standard_error"] == pytest.approx((rate * (1 - rate) / 30) ** 0.5)
 
@@ -171,3 +172,20 @@ def test_batched_evaluation_refuses_what_it_cannot_do() -> None:
     controller.action_repeat = 4
     with pytest.raises(InvalidConfigError, match="evaluate_policy_with_costs"):
         evaluate_batched(controller, ENV, 2, 0)
+
+
+def test_reach_ceiling_batched_prints_the_single_env_rows(capsys: pytest.CaptureFixture) -> None:
+    """``--batched``: the controller's rows as the single-env evaluation prints them, with a standard error."""
+    from benchmarks.reach_ceiling import main as ceiling_main
+
+    def rows(argv: list[str]) -> dict[str, list[str]]:
+        ceiling_main(["--env", ENV, "--episodes", "12", "--displaced", "damped_centre", *argv])
+        lines = [line.split("|") for line in capsys.readouterr().out.splitlines() if line.startswith("| RCC-")]
+        return {f"{row[2].strip()} {row[3].strip()}": row for row in lines}
+
+    single, batched = rows([]), rows(["--batched"])
+    assert set(batched) == {"proportional rcc", "proportional none"}  # no joint-space rows
+    for key, row in batched.items():
+        rate, error = row[4].split("±")
+        assert rate.strip() == single[key][4].strip() and float(error) >= 0.0
+        assert row[5:] == single[key][5:]  # distance, misses at a limit, violating steps, mean p
