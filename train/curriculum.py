@@ -18,10 +18,10 @@ from typing import Any
 
 import gymnasium as gym
 import numpy as np
-from gymnasium.vector import AutoresetMode
 
 from rcc_gym.envs.vector import StartPool
 from rcc_gym.errors import InvalidConfigError
+from train.evaluate import batched_episodes
 
 CURRICULUM_SEED_OFFSET = 2_000_000
 """Seeds of the curriculum's episodes start here: apart from the evaluation seeds (``1_000_000 + i``)."""
@@ -76,23 +76,16 @@ def greedy_misses(
     kwargs = env_kwargs | {"action_type": "operational"}
     kwargs.pop("success_bonus", None)  # the reward does not matter here
     controller = Proportional(env_id, gain)
-    steps = gym.spec(env_id).max_episode_steps
     starts, targets = [], []
     first = CURRICULUM_SEED_OFFSET + 100_000 * seed
-    for begin in range(0, episodes, num_envs):
-        size = min(num_envs, episodes - begin)
-        venv = gym.make_vec(
-            env_id, size, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.DISABLED, **kwargs
-        )
+    for venv, obs in batched_episodes(env_id, episodes, first, num_envs, kwargs):
         batched = venv.unwrapped
-        obs, _ = venv.reset(seed=[first + begin + i for i in range(size)])
         q0, q_target = batched.q.copy(), batched.target_configuration.copy()
-        for _ in range(steps):
+        for _ in range(batched.max_episode_steps):
             obs, _, _, _, info = venv.step(controller.predict(obs)[0])
         missed = ~info["is_success"]
         starts.append(q0[missed])
         targets.append(q_target[missed])
-        venv.close()
     pool_starts, pool_targets = np.concatenate(starts), np.concatenate(targets)
     if not len(pool_starts):
         raise InvalidConfigError(f"hard_starts: the controller missed none of {episodes} episodes of {env_id}")

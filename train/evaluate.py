@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+from collections.abc import Iterator
 from typing import Any, Protocol
 
 import gymnasium as gym
@@ -141,6 +142,29 @@ def evaluate_policy_with_costs(
     }
 
 
+def batched_episodes(
+    env_id: str, episodes: int, first_seed: int, num_envs: int, env_kwargs: dict[str, Any]
+) -> Iterator[tuple[gym.vector.VectorEnv, np.ndarray]]:
+    """Yield ``(venv, obs)``: ``episodes`` episodes of the batched env in chunks of at most ``num_envs``.
+
+    Episode ``j`` is reset with seed ``first_seed + j``; there is no autoreset,
+    so the caller steps each chunk ``venv.unwrapped.max_episode_steps`` times
+    and reads the last ``info``. Each chunk is closed when the next is drawn.
+    """
+    from gymnasium.vector import AutoresetMode
+
+    for begin in range(0, episodes, num_envs):
+        size = min(num_envs, episodes - begin)
+        venv = gym.make_vec(
+            env_id, size, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.DISABLED, **env_kwargs
+        )
+        try:
+            obs, _ = venv.reset(seed=[first_seed + begin + i for i in range(size)])
+            yield venv, obs
+        finally:
+            venv.close()
+
+
 def evaluate_batched(
     model: Predictor,
     env_id: str,
@@ -165,8 +189,6 @@ def evaluate_batched(
         episode), ``misses_at_a_limit``, ``violating_steps`` (control periods
         with a violation), ``mean_filter_p`` (``None`` without an rcc filter).
     """
-    from gymnasium.vector import AutoresetMode
-
     if not (isinstance(episodes, int) and episodes >= 1):
         raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
     if getattr(model, "action_repeat", 1) != 1:
@@ -174,13 +196,8 @@ def evaluate_batched(
             "evaluate_batched holds no action over several periods: use evaluate_policy_with_costs"
         )
     successes, distances, at_limit, violating, p_sum, p_steps = [], [], 0, 0, 0.0, 0
-    for begin in range(0, episodes, num_envs):
-        size = min(num_envs, episodes - begin)
-        venv = gym.make_vec(
-            env_id, size, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.DISABLED, **env_kwargs
-        )
-        batched = venv.unwrapped
-        obs, _ = venv.reset(seed=[seed + begin + i for i in range(size)])
+    for venv, obs in batched_episodes(env_id, episodes, seed, num_envs, env_kwargs):
+        batched, size = venv.unwrapped, venv.num_envs
         for _ in range(batched.max_episode_steps):
             obs, _, _, _, info = venv.step(predict(model, obs, deterministic))
             violating += int(np.count_nonzero(info["cost"] > 0.0))
@@ -190,7 +207,6 @@ def evaluate_batched(
         successes += success.tolist()
         distances += info["distance"].tolist()
         at_limit += int(np.count_nonzero(~success & at_a_limit(batched.q, batched.arm.limits)))
-        venv.close()
     rate = float(np.mean(successes))
     return {
         "episodes": episodes,
