@@ -33,7 +33,8 @@ sac:
     <<: *sac
 
 # PPO on the batched env (rcc_gym.envs.vector, one filter call for the 64 envs):
-# 5-6k steps/s on this 2-core CPU with two runs side by side, against ~400 for
+# 5-6k steps/s on this 2-core CPU with two runs side by side (1.8k on a slower
+# 2-core machine: the torch updates are the cost), against ~400 for
 # SAC, where each gradient step is the cost. 64 envs x 64 steps = 4096 samples
 # per update, 10 epochs of minibatches of 512 (80 gradient steps per update).
 # The reward gets a success bonus per step within 2 cm (success_bonus; the
