@@ -41,8 +41,8 @@ Reward
     training aid is added: ``w·(‖q(k) − q*‖ − ‖q(k+1) − q*‖)``, the step's
     progress toward the configuration ``q*`` the target was drawn from
     (``target_configuration``; none for a target given to ``reset``). It is
-    the difference of a potential, so a policy's return changes by a term
-    that depends on the start and end states only.
+    the difference of a potential, so an episode's undiscounted return
+    changes by a term that depends on its first and last states only.
 
 Cost (Safety-Gymnasium style, in ``info``)
     ``cost_position``, ``cost_velocity``, ``cost_acceleration``,
