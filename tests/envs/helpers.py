@@ -189,3 +189,58 @@ def run_episodes(env: gym.Env, make_operator: Callable[[np.random.Generator, int
     for seed in seeds:
         total.merge(run_episode(env, make_operator(np.random.default_rng(seed), dim), seed))
     return total
+
+
+# -- an independent recount of the env's violation counters ---------------------------------
+
+DOCUMENTED_TOLERANCE = {"position": 1e-9, "velocity": 1e-9, "acceleration": 1e-6, "collision": 0.0}
+"""The slack of ``VIOLATION_TOLERANCE`` as its docstring states it: [rad], [rad/s], [rad/s²], [m].
+
+Written here, not imported, so that a change of the env's constant is a test failure.
+"""
+
+
+def _moved_by_a_joint(model: mujoco.MjModel, body: int) -> bool:
+    while body > 0:
+        if model.body_jntnum[body] > 0:
+            return True
+        body = model.body_parentid[body]
+    return False
+
+
+def collision_pairs(model: mujoco.MjModel) -> np.ndarray:
+    """(link geom, obstacle geom) pairs read off the MJCF model, shape (p, 2).
+
+    A link is a colliding geom that a joint moves, an obstacle a colliding geom that none moves.
+    """
+    colliding = [g for g in range(model.ngeom) if model.geom_contype[g] or model.geom_conaffinity[g]]
+    links = [g for g in colliding if _moved_by_a_joint(model, int(model.geom_bodyid[g]))]
+    obstacles = [g for g in colliding if g not in links]
+    return np.array([(g, o) for o in obstacles for g in links], dtype=int).reshape(-1, 2)
+
+
+def recount(
+    q: np.ndarray,
+    v: np.ndarray,
+    v_prev: np.ndarray,
+    limits: Any,
+    dt: float,
+    distances: np.ndarray,
+    tol: dict[str, float] = DOCUMENTED_TOLERANCE,
+) -> dict[str, np.ndarray]:
+    """1.0 where the executed step ``(q, v)`` after ``v_prev`` breaks a limit by more than ``tol``, else 0.0.
+
+    ``q``, ``v``, ``v_prev``: (..., n); ``distances``: signed link/obstacle distances (..., p) at ``q``.
+    Returns one array of shape (...) per kind of :data:`KINDS`.
+    """
+
+    def beyond(x: np.ndarray, lo: np.ndarray, hi: np.ndarray, slack: float) -> np.ndarray:
+        return np.any((x < lo - slack) | (x > hi + slack), axis=-1).astype(float)
+
+    acc = (v - v_prev) / dt
+    return {
+        "position": beyond(q, limits.q_min, limits.q_max, tol["position"]),
+        "velocity": beyond(v, limits.v_min, limits.v_max, tol["velocity"]),
+        "acceleration": beyond(acc, limits.a_min, limits.a_max, tol["acceleration"]),
+        "collision": np.any(distances < -tol["collision"], axis=-1).astype(float),
+    }
