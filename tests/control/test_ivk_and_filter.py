@@ -388,10 +388,6 @@ def test_batch_equals_elementwise(displaced: str, law: str) -> None:
 # -- obstacles ---------------------------------------------------------------------------------
 
 
-OBSTACLE_TALLY = {"robot_steps": 0, "fallback": 0, "min_distance": np.inf}
-"""What the paper's stop test (16) lets happen on the random walls (printed by the next test)."""
-
-
 @settings(max_examples=30, deadline=None, database=None)
 @given(
     seed=st.integers(0, 2**32 - 1),
@@ -406,7 +402,7 @@ def test_obstacle_rows_are_satisfied_or_reported(seed: int, n: int, displaced: s
     With a linear robot the next distance is exactly ``d - J_A v dt``, so a met
     row means no penetration. A violated row must come with ``fallback`` and
     ``incompatible`` (never silent). The paper's test (16) is a heuristic and
-    does let such events happen (counted in ``OBSTACLE_TALLY``); the ``"bound"``
+    does let such events happen (always reported, checked here); the ``"bound"``
     test must avoid them all. For a linear robot ``‖J_p v‖ <= Σ_j ‖J_p[:, j]‖·|v_j|``,
     so the column norms of ``J_p`` play the role of the ``reach`` of each joint.
     """
@@ -430,7 +426,6 @@ def test_obstacle_rows_are_satisfied_or_reported(seed: int, n: int, displaced: s
     for _ in range(60):
         obs = dataclasses.replace(plane_obstacles(q, p0, jp, normal, offset), reach=reach)
         assert stop_test == "paper" or np.all(obs.distance >= 0.0)
-        OBSTACLE_TALLY["min_distance"] = min(OBSTACLE_TALLY["min_distance"], float(obs.distance.min()))
         res = filt.operational(q, v_prev, jac, target, forward, obstacles=obs)
         v = res.command
         assert np.all(np.isfinite(v)) and np.all(np.isfinite(res.p))
@@ -442,19 +437,11 @@ def test_obstacle_rows_are_satisfied_or_reported(seed: int, n: int, displaced: s
         assert np.all(res.fallback[violated])  # only the fallback may violate a row
         if stop_test == "bound":
             assert not res.fallback.any()
-        else:
-            OBSTACLE_TALLY["robot_steps"] += batch
-            OBSTACLE_TALLY["fallback"] += int(res.fallback.sum())
         fine = ~res.fallback
         assert np.all(v[fine] >= res.lower[fine] - TOL) and np.all(v[fine] <= res.upper[fine] + TOL)
         assert np.all(res.p >= 0.0) and np.all(res.p <= 1.0)
         assert_within_limits(lim, dt, q, v_prev, v)
         q, v_prev = q + v * dt, v
-
-
-def test_report_obstacle_tally() -> None:
-    """Print what the paper's heuristic (16) allowed above (run with -s)."""
-    print(f"\n[paper stop test (16), random walls] {OBSTACLE_TALLY}")
 
 
 def _drive_into_wall(speed: float, offset: float, **filter_kwargs: object) -> tuple[float, float, int, int]:
