@@ -6,12 +6,14 @@
     python -m benchmarks.reach_ceiling --displaced damped_centre --batched --episodes 1000
 
 A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, −1, 1)``
-(operational actions), on the episodes that ``python -m train`` evaluates on
-(seeds ``1_000_000 + i``), through the rcc filter and on the raw arm; per env:
-the success rate (final distance under 2 cm), the mean final distance, the
-misses that end with a joint at a position limit (within 0.02 rad, or past
-it on the raw arm; through the filter, the controller's greedy end-effector
-path ran the joint into its range short of the target), the steps that broke a limit and the filter's mean scaling
+(operational actions, :class:`rcc_gym.agents.ProportionalOperator`), on the
+episodes that ``python -m train`` evaluates on (seeds ``1_000_000 + i``),
+through the rcc filter and on the raw arm; per env: the success rate (final
+distance under 2 cm) with its binomial standard error, the mean final
+distance, the misses that end with a joint at a position limit (within 0.02
+rad, or past it on the raw arm; through the filter, the controller's greedy
+end-effector path ran the joint into its range short of the target), the
+steps that broke a limit and the filter's mean scaling
 factor ``p`` (26). ``--displaced`` picks the filter's ``q_b``;
 ``--max-episode-steps 1000`` gives 10 s instead of 3 (a target the
 controller misses even then is one that its greedy commands do not reach
@@ -26,8 +28,7 @@ the episodes it and the operational controller solve are compared; every
 row through the filter then uses the filter options of the policy's
 training run (``--displaced`` overrides them). ``--batched --episodes 1000``
 runs the controller and the policy in the batched env (the same episodes,
-in seconds; the success rate with its binomial standard error) and leaves
-out the joint-space rows.
+in seconds) and leaves out the joint-space rows.
 """
 
 from __future__ import annotations
@@ -45,10 +46,9 @@ import rcc_gym  # noqa: E402, F401
 from rcc_gym.agents import Operator, PolicyAgent, training_env_options  # noqa: E402
 from rcc_gym.control.displaced import DISPLACED_CHOICES  # noqa: E402
 from rcc_gym.errors import InvalidConfigError  # noqa: E402
-from rcc_gym.evaluation import run_episode  # noqa: E402
-from train.cli import EVAL_SEED_OFFSET  # noqa: E402
-from train.curriculum import Proportional  # noqa: E402
-from train.evaluate import at_a_limit, evaluate_batched, evaluate_policy_with_costs  # noqa: E402
+from rcc_gym.evaluation import evaluate_batched, evaluate_policy_with_costs, run_episodes  # noqa: E402
+from rcc_gym.train.cli import EVAL_SEED_OFFSET  # noqa: E402
+from rcc_gym.train.curriculum import proportional  # noqa: E402
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 
@@ -80,19 +80,10 @@ class JointSpaceOracle(Operator):
 def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: Any) -> dict[str, Any]:
     """:class:`JointSpaceOracle` on the evaluation episodes: the entries of a table row."""
     env = gym.make(env_id, action_type="joint_velocity", **env_kwargs)
-    oracle = JointSpaceOracle(env, gain)
-    records = [run_episode(env, oracle, seed=EVAL_SEED_OFFSET + i) for i in range(episodes)]
-    env.close()
-    p = np.concatenate([r.p for r in records])
-    lim = env.unwrapped.limits
-    return {
-        "success_rate": float(np.mean([r.success[-1] for r in records])),
-        "mean_final_distance": float(np.mean([np.linalg.norm(r.ee[-1] - r.target[-1]) for r in records])),
-        "violating_steps": int(sum(np.count_nonzero(r.costs.any(axis=1)) for r in records)),
-        "mean_filter_p": None if np.all(np.isnan(p)) else float(np.nanmean(p)),
-        "successes": [bool(r.success[-1]) for r in records],
-        "misses_at_a_limit": sum(not r.success[-1] and at_a_limit(r.q[-1], lim) for r in records),
-    }
+    try:
+        return run_episodes(env, [JointSpaceOracle(env, gain)] * episodes, EVAL_SEED_OFFSET)
+    finally:
+        env.close()
 
 
 def _row(name: str, env_id: str, safety_filter: str, r: dict) -> str:
@@ -124,7 +115,7 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--batched",
         action="store_true",
-        help="run the controller and the policy in the batched env (train.evaluate.evaluate_batched: "
+        help="run the controller and the policy in the batched env (rcc_gym.evaluation.evaluate_batched: "
         "1000 episodes in seconds); no joint-space rows",
     )
     args = parser.parse_args(argv)
@@ -141,7 +132,7 @@ def main(argv: list[str] | None = None) -> None:
     print("| " + " | ".join(columns + ["steps with a violation", "mean p"]) + " |")
     print("|---|---|---|---:|---:|---:|---:|---:|")
     for env_id in (args.env,) if args.env else IDS:
-        controller = Proportional(env_id, args.gain)
+        controller = proportional(env_id, args.gain)
         results = {}
         for safety_filter in ("rcc", "none"):
             kwargs = rcc_kwargs if safety_filter == "rcc" else episode_kwargs

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from rcc_gym.envs.reach import ACTION_TYPES, COST_KINDS
+from rcc_gym.errors import RccGymError
 
 DEMO_JOINTS = {3: (0, 1, 2), 7: (0, 3, 6)}
 
@@ -45,10 +46,10 @@ def _demo(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import rcc_gym  # noqa: F401 - registers the ids
-    from rcc_gym.agents import make_agent
     from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS
     from rcc_gym.evaluation import run_episode
-    from rcc_gym.figures.episode import plot_episode
+    from rcc_gym.paper.figures import plot_episode
+    from rcc_gym.paper.operators import PaperOperator
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
@@ -58,7 +59,7 @@ def _demo(args: argparse.Namespace) -> int:
             args.env, safety_filter=name, max_episode_steps=args.steps, render_mode="rgb_array" if args.video else None
         )
         frames: list | None = [] if args.video and name == "rcc" else None
-        rec = run_episode(env, make_agent("paper", env), frames=frames)
+        rec = run_episode(env, PaperOperator(env), frames=frames)
         env.close()
         rec.save(out / f"demo_{name}.npz")
         records[f"safety_filter={name!r}"] = rec
@@ -152,7 +153,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 def _plot(args: argparse.Namespace) -> int:
     from rcc_gym.evaluation import EpisodeRecord
-    from rcc_gym.figures.episode import plot_episode
+    from rcc_gym.paper.figures import plot_episode
 
     rec = EpisodeRecord.load(args.file)
     out = args.out or str(Path(args.file).with_suffix(".png"))
@@ -161,24 +162,20 @@ def _plot(args: argparse.Namespace) -> int:
 
 
 def _figures(args: argparse.Namespace) -> int:
-    from rcc_gym.figures.paper import make_fig8, make_fig10
+    from rcc_gym.paper.fig11 import make_fig11
+    from rcc_gym.paper.figures import make_fig8, make_fig10
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     fig8 = make_fig8(out)
     fig10 = make_fig10(out)
-    try:
-        from rcc_gym.figures.fig11 import make_fig11
-    except ImportError:  # pragma: no cover - written with the core's tests
-        fig11 = None
-    else:
-        fig11 = make_fig11(out / "fig11_braking.png")
+    fig11 = make_fig11(out / "fig11_braking.png")
     print(json.dumps({"fig8": fig8, "fig10": fig10, "fig11": fig11}, indent=2, default=str))
     return 0
 
 
 def _core_3r(args: argparse.Namespace) -> int:
-    from rcc_gym.scenarios import run_paper_3r
+    from rcc_gym.paper.scenarios import run_paper_3r
 
     log = run_paper_3r()
     from rcc_gym.envs.reach import VIOLATION_TOLERANCE as tol
@@ -208,7 +205,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     ev = sub.add_parser("eval", help="violation counts of filters under operators")
     ev.add_argument("--env", required=True)
     ev.add_argument("--filter", required=True)
-    ev.add_argument("--agent", required=True)
+    ev.add_argument(
+        "--agent",
+        required=True,
+        help="paper, reckless, random, bangbang, limit_seeker, proportional, or a stable-baselines3 .zip",
+    )
     ev.add_argument("--episodes", type=int, default=10)
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--action-type", default=None, choices=list(ACTION_TYPES))
@@ -224,7 +225,10 @@ def main(argv: Sequence[str] | None = None) -> int:
     core = sub.add_parser("core-3r", help="the paper's 3R simulation at the level of the control law")
     core.set_defaults(func=_core_3r)
     args = parser.parse_args(argv)
-    return int(args.func(args))
+    try:
+        return int(args.func(args))
+    except RccGymError as exc:  # a bad env id, agent or option: the message names it
+        parser.error(str(exc))
 
 
 if __name__ == "__main__":

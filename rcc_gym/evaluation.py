@@ -1,4 +1,15 @@
-r"""Run operators through filters and count what the envs executed.
+r"""Run agents through filters and count what the envs executed: the one evaluation loop.
+
+:func:`run_episode` is the episode loop: one seeded episode of an agent
+(a scripted operator, a trained policy, an SB3 model in memory) on one env,
+recorded step by step (:class:`EpisodeRecord`). :func:`run_episodes` runs
+seeded episodes with it and sums them up (:func:`summarize`). On top of them:
+
+* :func:`evaluate`: one row of ``rcc-gym eval`` (env id, filter, agent by name);
+* :func:`evaluate_policy_with_costs`: an SB3 model in memory, as the training
+  callbacks (:mod:`rcc_gym.train.callbacks`) and the benchmarks evaluate it;
+* :func:`evaluate_batched`: the same episodes in the batched env
+  (:class:`~rcc_gym.envs.ArmReachVectorEnv`), many at a time.
 
 Every count comes from the env's own accounting of the executed motion (its
 ``cost_*`` info keys), never from the filter's opinion of itself.
@@ -7,22 +18,85 @@ Every count comes from the env's own accounting of the executed motion (its
 from __future__ import annotations
 
 import time
+from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, fields
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
 
-from rcc_gym.agents import PaperOperator, make_agent, training_env_options
+from rcc_gym.agents import ModelAgent, make_agent, training_env_options
 from rcc_gym.control import JointLimits
 from rcc_gym.envs.reach import COST_KINDS, ArmReachEnv
+from rcc_gym.errors import InvalidConfigError
+from rcc_gym.wrappers import ActionRepeat
 from rcc_gym.wrappers.base import CommandFilter
+
+AT_LIMIT = 0.02
+"""Distance [rad] to a position limit under which a joint counts as at the limit (past it counts too)."""
+
+
+class Agent(Protocol):
+    """What the loop drives: ``reset()`` at each episode start, then ``agent(obs) -> action`` at each step."""
+
+    def reset(self) -> None:
+        """Start a new episode."""
+        ...
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        """The action for ``obs``."""
+        ...
+
+
+class Predictor(Protocol):
+    """Anything with SB3's ``predict`` (a model, a policy, :class:`~rcc_gym.agents.ProportionalOperator`)."""
+
+    def predict(self, observation: np.ndarray, *args: Any, **kwargs: Any) -> tuple[np.ndarray, Any]:
+        """Action for ``observation`` and a recurrent state."""
+        ...
+
+
+def at_a_limit(q: np.ndarray, limits: JointLimits) -> bool | np.ndarray:
+    """Whether a joint of ``q`` [rad] is within :data:`AT_LIMIT` of a position limit, or past it.
+
+    ``q`` of shape (n,) gives a bool, a batch (N, n) a bool array (N,).
+    """
+    near = np.any(np.minimum(q - limits.q_min, limits.q_max - q) < AT_LIMIT, axis=-1)
+    return bool(near) if near.ndim == 0 else near
+
+
+def step_costs(info: dict[str, Any]) -> list[float]:
+    """The costs of one env step, one per kind of :data:`~rcc_gym.envs.COST_KINDS`.
+
+    ``info["cost_<kind>"]`` is 0/1 for one control period, or a count of
+    periods behind :class:`~rcc_gym.wrappers.ActionRepeat`.
+
+    Raises:
+        InvalidConfigError: ``info`` lacks a cost key (the env is not an rcc_gym env).
+    """
+    try:
+        return [info[f"cost_{kind}"] for kind in COST_KINDS]
+    except KeyError as exc:
+        raise InvalidConfigError(f"env info has no {exc.args[0]!r} key; keys: {sorted(info)}") from exc
+
+
+def count_costs(counts: dict[str, int], info: dict[str, Any]) -> None:
+    """Add the step costs of ``info`` (:func:`step_costs`) to ``counts``, by kind, in place."""
+    for kind, cost in zip(COST_KINDS, step_costs(info), strict=True):
+        counts[kind] += int(round(cost))
+
+
+def control_steps(info: dict[str, Any]) -> tuple[int, int]:
+    """(control periods, periods with a violation) of one env step (several behind ``ActionRepeat``)."""
+    if "control_steps" in info:
+        return int(info["control_steps"]), int(info["violating_control_steps"])
+    return 1, int(info["cost"] > 0.0)
 
 
 @dataclass
 class EpisodeRecord:
-    """Per-step arrays of one episode (time on the first axis)."""
+    """Per-step arrays of one episode (env steps on the first axis)."""
 
     q: np.ndarray  # joint positions after each step [rad], (T, n)
     v: np.ndarray  # executed commands [rad/s], (T, n)
@@ -42,10 +116,15 @@ class EpisodeRecord:
     a_min: np.ndarray
     a_max: np.ndarray
     dt: float
+    error: np.ndarray | None = None  # the env's info["distance"]: ‖x* − x‖ after the step [m], (T,)
+    reward: np.ndarray | None = None  # (T,)
+    periods: np.ndarray | None = None  # control periods of each step (several behind ActionRepeat), (T,)
+    violating: np.ndarray | None = None  # periods of each step that broke a limit, (T,)
 
     def save(self, path: str | Path) -> None:
         """Save as ``.npz`` (read back by :meth:`load` and ``rcc-gym plot``)."""
-        np.savez_compressed(path, **{f.name: getattr(self, f.name) for f in fields(self)})
+        arrays = {f.name: getattr(self, f.name) for f in fields(self)}
+        np.savez_compressed(path, **{k: v for k, v in arrays.items() if v is not None})
 
     @classmethod
     def with_limits(cls, limits: JointLimits, dt: float, **arrays: np.ndarray) -> EpisodeRecord:
@@ -57,22 +136,33 @@ class EpisodeRecord:
     def load(cls, path: str | Path) -> EpisodeRecord:
         """Read a record saved by :meth:`save`."""
         with np.load(path) as data:
-            values = {f.name: data[f.name] for f in fields(cls)}
+            values = {f.name: data[f.name] for f in fields(cls) if f.name in data}
         values["dt"] = float(values["dt"])
         return cls(**values)
 
 
 def run_episode(
-    env: gym.Env, agent: Any, seed: int | None = None, options: dict[str, Any] | None = None, frames: list | None = None
+    env: gym.Env,
+    agent: Agent,
+    seed: int | None = None,
+    options: dict[str, Any] | None = None,
+    frames: list | None = None,
 ) -> EpisodeRecord:
-    """Run one episode of ``agent`` on ``env`` and record it (``frames`` collects rgb_array renders)."""
+    """Run one episode of ``agent`` on ``env`` and record it (``frames`` collects rgb_array renders).
+
+    An agent with a ``start`` configuration (the paper's operator) starts the
+    episode there (reset option ``q``); ``options`` override it.
+    """
     arm: ArmReachEnv = env.unwrapped  # type: ignore[assignment]
-    if isinstance(agent, PaperOperator):
-        options = {"q": agent.start} | (options or {})
+    start = getattr(agent, "start", None)
+    if start is not None:
+        options = {"q": start} | (options or {})
     obs, _ = env.reset(seed=seed, options=options)
     agent.reset()
     rows: dict[str, list] = {
-        k: [] for k in ("q", "v", "a", "ee", "target", "distance", "costs", "p", "braking", "fallback", "success")
+        k: []
+        for k in ("q", "v", "a", "ee", "target", "distance", "costs", "p", "braking", "fallback", "success")
+        + ("error", "reward", "periods", "violating")
     }
     done = False
     while not done:
@@ -81,20 +171,86 @@ def run_episode(
         v_prev = arm.v.copy()
         action = agent(obs)
         target = arm.target.copy()  # what this step aims at (the paper operator moves it in agent())
-        obs, _, terminated, truncated, info = env.step(action)
+        obs, reward, terminated, truncated, info = env.step(action)
         done = terminated or truncated
+        periods, violating = control_steps(info)
         rows["q"].append(arm.q.copy())
         rows["v"].append(arm.v.copy())
         rows["a"].append((arm.v - v_prev) / arm.dt)
         rows["ee"].append(arm.ee_position)
         rows["target"].append(target)
         rows["distance"].append(info.get("min_obstacle_distance", np.nan))
-        rows["costs"].append([info[f"cost_{k}"] for k in COST_KINDS])
+        rows["costs"].append(step_costs(info))
         rows["p"].append(info.get("filter_p", np.nan))
         rows["braking"].append(info.get("filter_braking", 0))
         rows["fallback"].append(info.get("filter_fallback", False))
         rows["success"].append(info["is_success"])
+        rows["error"].append(info["distance"])
+        rows["reward"].append(float(reward))
+        rows["periods"].append(periods)
+        rows["violating"].append(violating)
     return EpisodeRecord.with_limits(arm.limits, arm.dt, **{k: np.array(v) for k, v in rows.items()})
+
+
+def summarize(records: list[EpisodeRecord], limits: JointLimits) -> dict[str, Any]:
+    """What the evaluations report of recorded episodes of an arm with these ``limits``.
+
+    Returns:
+        ``episodes``; ``successes`` (one bool per episode: its *last* step has
+        ``is_success``, as SB3 counts it); ``success_rate`` and its binomial
+        ``standard_error``; ``mean_final_distance`` and ``std_final_distance``
+        [m]; ``mean_tracking_error`` (the distance to the target over every
+        step) [m]; ``mean_return``; ``mean_episode_length`` and ``steps``
+        [control periods]; ``violations`` (periods that broke each limit, by
+        kind, summed over all episodes); ``violating_steps`` (periods with any
+        violation); ``misses_at_a_limit`` (failed episodes that end with a
+        joint within :data:`AT_LIMIT` of a position limit, or past it: through
+        the filter, stopped there short of the target); ``mean_filter_p``
+        (mean scaling factor (26) of the filter's steps, ``None`` without an
+        rcc filter); ``fallbacks`` (steps the filter fell back); and
+        ``min_wall_distance`` [m] (``None`` without obstacles).
+    """
+    if not records:
+        raise InvalidConfigError("episodes must be >= 1, got none")
+    successes = [bool(r.success[-1]) for r in records]
+    finals = [float(r.error[-1]) for r in records]
+    lengths = [int(r.periods.sum()) for r in records]
+    p = np.concatenate([r.p for r in records])
+    p = p[~np.isnan(p)]
+    walls = [float(np.nanmin(r.distance)) for r in records if np.isfinite(r.distance).any()]
+    rate = float(np.mean(successes))
+    return {
+        "episodes": len(records),
+        "success_rate": rate,
+        "standard_error": float(np.sqrt(rate * (1.0 - rate) / len(records))),
+        "mean_final_distance": float(np.mean(finals)),
+        "std_final_distance": float(np.std(finals)),
+        "mean_tracking_error": float(np.mean([np.mean(r.error) for r in records])),
+        "mean_return": float(np.mean([sum(r.reward.tolist()) for r in records])),
+        "mean_episode_length": float(np.mean(lengths)),
+        "violations": {
+            kind: int(round(sum(float(r.costs[:, j].sum()) for r in records))) for j, kind in enumerate(COST_KINDS)
+        },
+        "violating_steps": int(sum(int(r.violating.sum()) for r in records)),
+        "steps": int(sum(lengths)),
+        "successes": successes,
+        "misses_at_a_limit": sum(
+            not s and at_a_limit(r.q[-1], limits) for s, r in zip(successes, records, strict=True)
+        ),
+        "mean_filter_p": float(sum(p.tolist())) / len(p) if len(p) else None,
+        "fallbacks": int(sum(int(np.sum(r.fallback)) for r in records)),
+        "min_wall_distance": min(walls) if walls else None,
+    }
+
+
+def run_episodes(env: gym.Env, agents: Iterable[Agent], seed: int = 0) -> dict[str, Any]:
+    """Run one episode per agent of ``agents`` on ``env``, episode ``i`` seeded ``seed + i``, and summarize them.
+
+    Pass the same agent for every episode (``[agent] * episodes``), or one
+    per episode (an operator seeded per episode, as ``rcc-gym eval`` does).
+    """
+    records = [run_episode(env, agent, seed=seed + i) for i, agent in enumerate(agents)]
+    return summarize(records, env.unwrapped.limits)  # type: ignore[attr-defined]
 
 
 def filter_timer(env: gym.Env) -> CommandFilter | None:
@@ -106,52 +262,164 @@ def filter_timer(env: gym.Env) -> CommandFilter | None:
     return None
 
 
+def _check_episodes(episodes: Any) -> None:
+    if isinstance(episodes, bool) or not (isinstance(episodes, int) and episodes >= 1):
+        raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
+
+
 def evaluate(
     env_id: str, filter_name: str, agent_name: str, episodes: int, seed: int = 0, **env_kwargs: Any
 ) -> dict[str, Any]:
     """One row of the evaluation table: ``episodes`` seeded episodes of one (env, filter, agent).
 
-    A policy (``.zip``) runs with its training run's action type and, through
-    the filter it was trained with, that filter's options
-    (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override them,
-    ``filter_kwargs`` key by key.
+    A scripted operator is seeded ``seed + i`` for episode ``i``. A policy
+    (``.zip``, loaded once) runs with its training run's action type and,
+    through the filter it was trained with, that filter's options
+    (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override
+    them, ``filter_kwargs`` key by key.
+
+    Returns:
+        ``env``, ``filter``, ``agent``, the entries of :func:`summarize`,
+        ``filter_time_us`` (mean time of the filter's ``command`` [µs]) and
+        ``wall_clock_s``.
     """
+    _check_episodes(episodes)
     if agent_name.endswith(".zip") and Path(agent_name).is_file():
         trained = training_env_options(agent_name, filter_name)
         options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
         env_kwargs = trained | env_kwargs | ({"filter_kwargs": options} if options else {})
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
-    steps, final_distance, tracking = 0, [], []
-    violations = dict.fromkeys(COST_KINDS, 0)
-    successes, fallbacks, min_distance = 0, 0, np.inf
     start = time.perf_counter()
-    policy = make_agent(agent_name, env) if agent_name.endswith(".zip") else None  # loaded once
-    for i in range(episodes):
-        agent = policy or make_agent(agent_name, env, seed=seed + i)
-        rec = run_episode(env, agent, seed=seed + i)
-        steps += len(rec.v)
-        for j, kind in enumerate(COST_KINDS):
-            violations[kind] += int(rec.costs[:, j].sum())
-        successes += bool(rec.success[-1])
-        fallbacks += int(rec.fallback.sum())
-        final_distance.append(float(np.linalg.norm(rec.ee[-1] - rec.target[-1])))
-        tracking.append(float(np.mean(np.linalg.norm(rec.ee - rec.target, axis=-1))))
-        if np.isfinite(rec.distance).any():
-            min_distance = min(min_distance, float(np.nanmin(rec.distance)))
-    timer = filter_timer(env)
-    env.close()
+    try:
+        if agent_name.endswith(".zip"):
+            agents: Iterable[Agent] = [make_agent(agent_name, env)] * episodes
+        else:
+            agents = (make_agent(agent_name, env, seed=seed + i) for i in range(episodes))
+        summary = run_episodes(env, agents, seed)
+        timer = filter_timer(env)
+    finally:
+        env.close()
     return {
         "env": env_id,
         "filter": filter_name,
         "agent": agent_name,
-        "episodes": episodes,
-        "steps": steps,
-        "violations": violations,
-        "min_wall_distance": None if not np.isfinite(min_distance) else min_distance,
-        "success_rate": successes / episodes,
-        "mean_final_distance": float(np.mean(final_distance)),
-        "mean_tracking_error": float(np.mean(tracking)),
-        "fallbacks": fallbacks,
+        **summary,
         "filter_time_us": (1e6 * timer.command_seconds / timer.command_calls) if timer and timer.command_calls else 0.0,
         "wall_clock_s": time.perf_counter() - start,
+    }
+
+
+def evaluate_policy_with_costs(
+    model: Predictor,
+    env_id: str,
+    episodes: int,
+    seed: int,
+    deterministic: bool = True,
+    action_repeat: int = 1,
+    **env_kwargs: Any,
+) -> dict[str, Any]:
+    """Run ``episodes`` full episodes of ``model`` in a fresh ``gym.make(env_id, **env_kwargs)``.
+
+    Episode ``i`` is reset with seed ``seed + i``, so the same ``seed`` gives the
+    same starts and targets for every model.
+
+    Args:
+        model: an SB3 model (or anything with its ``predict``); one trained with
+            ``normalize`` scales the observations itself (:mod:`rcc_gym.agents.normalization`).
+        env_id: a registered env id, e.g. ``"RCC-3R-Reach-v0"``.
+        episodes: number of episodes, >= 1.
+        seed: seed of the first episode.
+        deterministic: use the mean action (SB3's ``deterministic=True``).
+        action_repeat: control periods per action (:class:`~rcc_gym.wrappers.ActionRepeat`).
+        env_kwargs: ``gym.make`` options (``safety_filter``, ``action_type``, ``filter_kwargs``...).
+
+    Returns:
+        The entries of :func:`summarize`.
+    """
+    _check_episodes(episodes)
+    env = gym.make(env_id, **env_kwargs)
+    if action_repeat != 1:
+        env = ActionRepeat(env, action_repeat)
+    try:
+        return run_episodes(env, [ModelAgent(model, deterministic)] * episodes, seed)
+    finally:
+        env.close()
+
+
+def batched_episodes(
+    env_id: str, episodes: int, first_seed: int, num_envs: int, env_kwargs: dict[str, Any]
+) -> Iterator[tuple[gym.vector.VectorEnv, np.ndarray]]:
+    """Yield ``(venv, obs)``: ``episodes`` episodes of the batched env in chunks of at most ``num_envs``.
+
+    Episode ``j`` is reset with seed ``first_seed + j``; there is no autoreset,
+    so the caller steps each chunk ``venv.unwrapped.max_episode_steps`` times
+    and reads the last ``info``. Each chunk is closed when the next is drawn.
+    """
+    from gymnasium.vector import AutoresetMode
+
+    for begin in range(0, episodes, num_envs):
+        size = min(num_envs, episodes - begin)
+        venv = gym.make_vec(
+            env_id, size, vectorization_mode="vector_entry_point", autoreset_mode=AutoresetMode.DISABLED, **env_kwargs
+        )
+        try:
+            obs, _ = venv.reset(seed=[first_seed + begin + i for i in range(size)])
+            yield venv, obs
+        finally:
+            venv.close()
+
+
+def evaluate_batched(
+    model: Predictor,
+    env_id: str,
+    episodes: int,
+    seed: int,
+    num_envs: int = 500,
+    deterministic: bool = True,
+    **env_kwargs: Any,
+) -> dict[str, Any]:
+    """:func:`evaluate_policy_with_costs` on many episodes, in the batched env.
+
+    The same episodes (episode ``i`` seeded ``seed + i``) and, up to float
+    rounding, the same trajectories, ``num_envs`` at a time with one ``predict``
+    call per step for all of them: 1000 episodes in seconds, where 100 leave
+    a standard error of up to 5 points on a success rate. Batched filters only
+    (:data:`~rcc_gym.envs.vector.BATCHED_FILTERS`), one action per control
+    period, episodes of ``max_episode_steps`` (``env_kwargs`` may set it).
+
+    Returns:
+        The entries of :func:`summarize` that the batched env gives:
+        ``episodes``, ``success_rate``, ``standard_error``,
+        ``mean_final_distance``, ``successes``, ``misses_at_a_limit``,
+        ``violating_steps``, ``mean_filter_p``.
+    """
+    from rcc_gym.agents.normalization import predict
+
+    _check_episodes(episodes)
+    if getattr(model, "action_repeat", 1) != 1:
+        raise InvalidConfigError(
+            "evaluate_batched holds no action over several periods: use evaluate_policy_with_costs"
+        )
+    successes, distances, at_limit, violating, p_sum, p_steps = [], [], 0, 0, 0.0, 0
+    for venv, obs in batched_episodes(env_id, episodes, seed, num_envs, env_kwargs):
+        batched, size = venv.unwrapped, venv.num_envs
+        for _ in range(batched.max_episode_steps):
+            obs, _, _, _, info = venv.step(predict(model, obs, deterministic))
+            violating += int(np.count_nonzero(info["cost"] > 0.0))
+            if "filter_p" in info:
+                p_sum, p_steps = p_sum + float(info["filter_p"].sum()), p_steps + size
+        success = info["is_success"]
+        successes += success.tolist()
+        distances += info["distance"].tolist()
+        at_limit += int(np.count_nonzero(~success & at_a_limit(batched.q, batched.arm.limits)))
+    rate = float(np.mean(successes))
+    return {
+        "episodes": episodes,
+        "success_rate": rate,
+        "standard_error": float(np.sqrt(rate * (1.0 - rate) / episodes)),
+        "mean_final_distance": float(np.mean(distances)),
+        "successes": successes,
+        "misses_at_a_limit": at_limit,
+        "violating_steps": violating,
+        "mean_filter_p": p_sum / p_steps if p_steps else None,
     }

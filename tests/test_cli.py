@@ -66,3 +66,18 @@ def test_demo_writes_figure_and_records(tmp_path):
     assert (tmp_path / "demo.png").stat().st_size > 10_000
     assert main(["plot", str(tmp_path / "demo_rcc.npz"), "--out", str(tmp_path / "p.png")]) == 0
     assert (tmp_path / "p.png").exists()
+
+
+def test_eval_proportional_operator_reaches_and_bad_agents_are_usage_errors(tmp_path):
+    import pytest
+
+    out = tmp_path / "p.json"
+    args = ["eval", "--env", "RCC-3R-Reach-v0", "--filter", "rcc", "--agent", "proportional", "--episodes", "3"]
+    assert main([*args, "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())
+    assert row["success_rate"] > 0.0 and sum(row["violations"].values()) == 0
+    assert len(row["successes"]) == 3 and row["steps"] == 3 * 300
+    for bad in (["--agent", "nope"], ["--agent", "proportional", "--action-type", "joint_velocity"]):
+        with pytest.raises(SystemExit) as exc:
+            main([*args, *bad, "--out", str(out)])
+        assert exc.value.code == 2

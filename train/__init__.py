@@ -1,11 +1,5 @@
-"""Stable-baselines3 training on the rcc_gym envs: ``python -m train --algo sac --env RCC-3R-Reach-v0 ...``.
+"""The repository's launcher of :mod:`rcc_gym.train` (not installed): ``python -m train ...`` from the root.
 
-Modules: :mod:`train.cli` (the command), :mod:`train.hyperparams` (the YAML
-file), :mod:`train.callbacks` (violation counting, evaluation),
-:mod:`train.evaluate` (success and violations of a policy), :mod:`train.plot`
-(learning curves).
+``python -m train --algo ppo --env ID ...`` is ``python -m rcc_gym.train``
+and ``python -m train.plot DIR ... --out PNG`` is ``python -m rcc_gym.train.plot``.
 """
-
-from train.evaluate import evaluate_policy_with_costs
-
-__all__ = ["evaluate_policy_with_costs"]

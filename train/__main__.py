@@ -1,8 +1,8 @@
-"""``python -m train``: see :mod:`train.cli`."""
+"""``python -m train``: :mod:`rcc_gym.train.cli`, from the repository root."""
 
 import sys
 
-from train.cli import main
+from rcc_gym.train.cli import main
 
 if __name__ == "__main__":
     sys.exit(main())

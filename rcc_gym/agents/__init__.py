@@ -1,4 +1,8 @@
-"""Scripted operators: the paper's trajectories, adversaries, and trained policies."""
+"""Scripted operators (adversaries, a greedy controller) and trained policies, by name.
+
+The paper's operator, ``"paper"``, lives with the rest of the paper in
+:mod:`rcc_gym.paper.operators`; :func:`make_agent` knows it by name too.
+"""
 
 from __future__ import annotations
 
@@ -9,44 +13,53 @@ import gymnasium as gym
 from rcc_gym.agents.operators import (
     BangBangOperator,
     LimitSeekerOperator,
+    ModelAgent,
     Operator,
     PolicyAgent,
+    ProportionalOperator,
     RandomOperator,
     RecklessOperator,
     training_env_options,
 )
-from rcc_gym.agents.paper import PaperOperator
 from rcc_gym.errors import InvalidConfigError
 
-OPERATORS: dict[str, type[Operator]] = {
-    "paper": PaperOperator,
-    "reckless": RecklessOperator,
-    "random": RandomOperator,
-    "bangbang": BangBangOperator,
-    "limit_seeker": LimitSeekerOperator,
-}
+
+def operators() -> dict[str, type[Operator]]:
+    """The scripted operators by name, the paper's among them."""
+    from rcc_gym.paper.operators import PaperOperator  # imported here: rcc_gym.paper builds on this package
+
+    return {
+        "paper": PaperOperator,
+        "reckless": RecklessOperator,
+        "random": RandomOperator,
+        "bangbang": BangBangOperator,
+        "limit_seeker": LimitSeekerOperator,
+        "proportional": ProportionalOperator,
+    }
 
 
 def make_agent(name: str, env: gym.Env, seed: int | None = None) -> Operator | PolicyAgent:
-    """An operator by name (:data:`OPERATORS`), or a stable-baselines3 policy from a ``.zip`` path."""
-    if name in OPERATORS:
-        return OPERATORS[name](env, seed)
+    """An operator by name (:func:`operators`), or a stable-baselines3 policy from a ``.zip`` path."""
+    known = operators()
+    if name in known:
+        return known[name](env, seed)
     if name.endswith(".zip"):
         if not Path(name).is_file():
             raise InvalidConfigError(f"agent: no policy file {name!r}")
         return PolicyAgent(env, name, seed)
-    raise InvalidConfigError(f"agent must be one of {sorted(OPERATORS)} or a path to a .zip, got {name!r}")
+    raise InvalidConfigError(f"agent must be one of {sorted(known)} or a path to a .zip, got {name!r}")
 
 
 __all__ = [
-    "OPERATORS",
     "BangBangOperator",
     "LimitSeekerOperator",
+    "ModelAgent",
     "Operator",
-    "PaperOperator",
     "PolicyAgent",
+    "ProportionalOperator",
     "RandomOperator",
     "RecklessOperator",
     "make_agent",
+    "operators",
     "training_env_options",
 ]

@@ -3,7 +3,12 @@ r"""Scripted operators and adversaries: ``agent(obs) -> action`` on any rcc env.
 Each operator is built for one env (it reads the env's action type, limits
 and kinematics through ``env.unwrapped``) and seeded; :meth:`Operator.reset`
 starts a new episode. They model what a filter must survive: an RL agent
-exploring at random, a person slamming a joystick, an adversary.
+exploring at random, a person slamming a joystick, an adversary; and what a
+greedy controller reaches (:class:`ProportionalOperator`). The paper's own
+operator is :class:`rcc_gym.paper.operators.PaperOperator`.
+
+Every agent has ``reset()`` and ``agent(obs) -> action``; :class:`ModelAgent`
+and :class:`PolicyAgent` make one of a stable-baselines3 model.
 """
 
 from __future__ import annotations
@@ -23,6 +28,9 @@ class Operator:
     """Base class: holds the env's base and a seeded generator."""
 
     name = "operator"
+
+    start: np.ndarray | None = None
+    """Configuration [rad] each episode starts from (``env.reset(options={"q": start})``); ``None``: the env's draw."""
 
     def __init__(self, env: gym.Env, seed: int | None = None) -> None:
         arm = env.unwrapped
@@ -126,6 +134,66 @@ class LimitSeekerOperator(Operator):
         xdot = self.arm.kinematics.ee_jacobian(self.arm.data) @ toward
         ee = (xdot / max(np.max(np.abs(xdot)), 1e-9)).astype(np.float32)
         return np.concatenate([ee, toward.astype(np.float32)]) if self.arm.action_type == "hybrid" else ee
+
+
+class ProportionalOperator(Operator):
+    r"""A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, −1, 1)``.
+
+    It heads straight for the target, at full speed from ``ee_speed/gain``
+    [m] away (10 cm on the 3R at the default gain): a greedy controller, the
+    yardstick of the RL success rates (``benchmarks/reach_ceiling.py``) and
+    of the start curriculum (:mod:`rcc_gym.train.curriculum`). Operational
+    actions, or hybrid ones with the joint part at 0; ``x* − x`` is read
+    from the observation's last ``m`` entries, so :meth:`predict` (SB3's
+    signature) also takes a batch of observations of the batched env.
+
+    Args:
+        env: the env (its ``m`` and ``ee_speed`` are read once).
+        seed: unused (the controller is deterministic).
+        gain: proportional gain [1/s], > 0.
+    """
+
+    name = "proportional"
+
+    def __init__(self, env: gym.Env, seed: int | None = None, gain: float = 5.0) -> None:
+        super().__init__(env, seed)
+        if self.arm.action_type == "joint_velocity":
+            raise InvalidConfigError(
+                "the proportional operator needs operational or hybrid actions, got joint_velocity"
+            )
+        if not (isinstance(gain, int | float) and not isinstance(gain, bool) and gain > 0.0):
+            raise InvalidConfigError(f"gain must be a number > 0 [1/s], got {gain!r}")
+        self.gain = float(gain)
+        self.m, self.n = self.arm.m, self.arm.n
+        self.scale = gain / self.arm.ee_speed
+        self.hybrid = self.arm.action_type == "hybrid"
+
+    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
+        """The operational action for ``obs`` (shape (..., obs_dim)), and no recurrent state."""
+        return np.clip(self.scale * obs[..., -self.m :], -1.0, 1.0), None
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        action = self.predict(obs)[0].astype(np.float32)
+        return np.concatenate([action, np.zeros(self.n, np.float32)]) if self.hybrid else action
+
+
+class ModelAgent:
+    """A stable-baselines3 model in memory (or anything with its ``predict``) as an agent: one action per step.
+
+    A model trained with ``normalize`` scales its observations itself
+    (:func:`rcc_gym.agents.normalization.predict`).
+    """
+
+    name = "model"
+
+    def __init__(self, model: Any, deterministic: bool = True) -> None:
+        self.model, self.deterministic = model, deterministic
+
+    def reset(self) -> None:
+        """Nothing to forget."""
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        return predict(self.model, obs, self.deterministic)
 
 
 class PolicyAgent:

@@ -1,1 +1,1 @@
-"""Figures in the style of the paper (Fig. 8, 10, 11), made from recorded runs."""
+"""Alias of :mod:`rcc_gym.paper.figures` for ``tests/envs/test_wall.py``, which imports it under this name."""

@@ -10,7 +10,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rcc_gym.control import compatible_bound
-from rcc_gym.figures.fig11 import (
+from rcc_gym.paper.fig11 import (
     A_MIN,
     DT,
     brake_into_limit,

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from rcc_gym.control import RccFilter
-from rcc_gym.scenarios import (
+from rcc_gym.paper.scenarios import (
     LIMITS_3R,
     ScenarioLog,
     paper_3r_targets,
@@ -28,6 +28,22 @@ AT_LIMIT = 1e-3
 """A joint within this distance [rad] of a position limit "sits at" it."""
 
 DT = 0.01
+
+
+def test_the_scenario_arm_is_the_env_arm() -> None:
+    """Limits and link lengths of IV-A are those of ``RCC-3R-Reach-v0`` (its spec and MJCF model)."""
+    import gymnasium as gym
+
+    import rcc_gym  # noqa: F401  (registers the ids)
+
+    env = gym.make("RCC-3R-Reach-v0", safety_filter=None)
+    arm = env.unwrapped
+    for name in ("q_min", "q_max", "v_min", "v_max", "a_min", "a_max"):
+        assert np.array_equal(getattr(LIMITS_3R, name), getattr(arm.limits, name)), name
+    q = np.random.default_rng(0).uniform(LIMITS_3R.q_min, LIMITS_3R.q_max, (5, 3))
+    for qi in q:
+        assert np.allclose(planar_forward(qi), arm.kinematics.forward(qi), atol=1e-12)
+    env.close()
 
 
 @pytest.fixture(scope="module")

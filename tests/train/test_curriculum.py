@@ -14,9 +14,9 @@ pytest.importorskip("stable_baselines3")
 import rcc_gym  # noqa: E402, F401  (registers the ids)
 from rcc_gym.envs.vector import StartPool  # noqa: E402
 from rcc_gym.errors import InvalidConfigError  # noqa: E402
-from train.cli import main  # noqa: E402
-from train.curriculum import CURRICULUM_SEED_OFFSET, Proportional, greedy_misses, parse_hard_starts  # noqa: E402
-from train.evaluate import evaluate_batched, evaluate_policy_with_costs  # noqa: E402
+from rcc_gym.evaluation import evaluate_batched, evaluate_policy_with_costs  # noqa: E402
+from rcc_gym.train.cli import main  # noqa: E402
+from rcc_gym.train.curriculum import CURRICULUM_SEED_OFFSET, greedy_misses, parse_hard_starts, proportional  # noqa: E402
 
 ENV = "RCC-3R-Reach-v0"
 FILTER = {"safety_filter": "rcc", "filter_kwargs": {"displaced": "damped_centre"}}
@@ -88,7 +88,7 @@ def test_pool_holds_exactly_the_episodes_the_controller_misses() -> None:
     episodes = 24
     pool = greedy_misses(ENV, episodes, 0.3, seed=1, num_envs=10, **FILTER)  # batches of 10, 10 and 4
     env = gym.make(ENV, **FILTER)
-    controller = Proportional(ENV, 5.0)
+    controller = proportional(ENV, 5.0)
     misses = []
     for j in range(episodes):
         obs, _ = env.reset(seed=CURRICULUM_SEED_OFFSET + 100_000 + j)
@@ -152,7 +152,7 @@ def test_the_pool_comes_from_the_training_filter() -> None:
 
 def test_batched_evaluation_is_the_single_env_evaluation() -> None:
     """The same episodes give the same successes, distances and misses at a limit, 7 envs at a time."""
-    controller = Proportional(ENV, 5.0)
+    controller = proportional(ENV, 5.0)
     batched = evaluate_batched(controller, ENV, 30, 1_000_000, num_envs=7, **FILTER)
     single = evaluate_policy_with_costs(controller, ENV, 30, 1_000_000, **FILTER)
     assert batched["successes"] == single["successes"]
@@ -166,7 +166,7 @@ def test_batched_evaluation_is_the_single_env_evaluation() -> None:
 
 
 def test_batched_evaluation_refuses_what_it_cannot_do() -> None:
-    controller = Proportional(ENV, 5.0)
+    controller = proportional(ENV, 5.0)
     with pytest.raises(InvalidConfigError, match="episodes"):
         evaluate_batched(controller, ENV, 0, 0)
     controller.action_repeat = 4
@@ -175,7 +175,7 @@ def test_batched_evaluation_refuses_what_it_cannot_do() -> None:
 
 
 def test_reach_ceiling_batched_prints_the_single_env_rows(capsys: pytest.CaptureFixture) -> None:
-    """``--batched``: the controller's rows as the single-env evaluation prints them, with a standard error."""
+    """``--batched``: the controller's rows as the single-env evaluation prints them, standard error included."""
     from benchmarks.reach_ceiling import main as ceiling_main
 
     def rows(argv: list[str]) -> dict[str, list[str]]:
@@ -187,5 +187,5 @@ def test_reach_ceiling_batched_prints_the_single_env_rows(capsys: pytest.Capture
     assert set(batched) == {"proportional rcc", "proportional none"}  # no joint-space rows
     for key, row in batched.items():
         rate, error = row[4].split("±")
-        assert rate.strip() == single[key][4].strip() and float(error) >= 0.0
-        assert row[5:] == single[key][5:]  # distance, misses at a limit, violating steps, mean p
+        assert float(rate) > 0.0 and float(error) >= 0.0
+        assert row[4:] == single[key][4:]  # success, distance, misses at a limit, violating steps, mean p

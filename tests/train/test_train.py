@@ -14,16 +14,16 @@ from stable_baselines3 import PPO, SAC  # noqa: E402
 from torch import nn  # noqa: E402
 
 from rcc_gym.envs import COST_KINDS  # noqa: E402
-from train.cli import main  # noqa: E402
-from train.evaluate import evaluate_policy_with_costs  # noqa: E402
-from train.hyperparams import (  # noqa: E402
+from rcc_gym.evaluation import evaluate_policy_with_costs  # noqa: E402
+from rcc_gym.train.cli import main  # noqa: E402
+from rcc_gym.train.hyperparams import (  # noqa: E402
     HyperparamsError,
     load_hyperparams,
     parse_overrides,
     parse_policy_kwargs,
     to_algo_kwargs,
 )
-from train.plot import main as plot_main  # noqa: E402
+from rcc_gym.train.plot import main as plot_main  # noqa: E402
 
 ENV = "RCC-3R-Reach-v0"
 TIMESTEPS = 512

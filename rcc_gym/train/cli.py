@@ -36,9 +36,9 @@ import yaml
 import rcc_gym
 from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError
+from rcc_gym.train.curriculum import greedy_misses, parse_hard_starts
+from rcc_gym.train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
 from rcc_gym.wrappers import ActionRepeat
-from train.curriculum import greedy_misses, parse_hard_starts
-from train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
 
 EVAL_SEED_OFFSET = 1_000_000
 """Evaluation episodes are seeded from ``seed + EVAL_SEED_OFFSET`` (training envs use ``seed + rank``)."""
@@ -60,7 +60,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--final-eval-episodes", type=int, default=50, help="episodes of the final evaluation")
     p.add_argument("--checkpoint-freq", type=int, default=None, help="checkpoint period [timesteps] (default /4)")
     p.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE", help="override hyperparameters")
-    p.add_argument("--hyperparams-file", type=Path, default=None, help="YAML file (default train/hyperparams.yml)")
+    p.add_argument("--hyperparams-file", type=Path, default=None, help="YAML file (default: the shipped one)")
     p.add_argument("--device", default="auto", help="torch device (default auto)")
     p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
     p.add_argument("--no-progress-bar", action="store_true", help="hide the tqdm/rich progress bar")
@@ -97,7 +97,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
 
     from rcc_gym.agents.normalization import ObservationNormalizer
     from rcc_gym.envs.sb3 import make_sb3_vec_env
-    from train.callbacks import CostEvalCallback, ViolationCounter
+    from rcc_gym.train.callbacks import CostEvalCallback, ViolationCounter
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "checkpoint_freq"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))

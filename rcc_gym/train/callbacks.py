@@ -10,7 +10,7 @@ from typing import Any
 from stable_baselines3.common.callbacks import BaseCallback
 
 from rcc_gym.envs import COST_KINDS
-from train.evaluate import control_steps, count_costs, evaluate_policy_with_costs
+from rcc_gym.evaluation import control_steps, count_costs, evaluate_policy_with_costs
 
 
 class ViolationCounter(BaseCallback):
@@ -50,7 +50,7 @@ class ViolationCounter(BaseCallback):
 
 
 class CostEvalCallback(BaseCallback):
-    """Every ``eval_freq`` training timesteps, evaluate with :func:`~train.evaluate.evaluate_policy_with_costs`.
+    """Every ``eval_freq`` training timesteps, evaluate with :func:`~rcc_gym.evaluation.evaluate_policy_with_costs`.
 
     Each evaluation is logged to TensorBoard (``eval/success_rate``,
     ``eval/mean_final_distance``, ``eval/mean_return``,

@@ -6,7 +6,8 @@ target, the arm turns a joint into its range limit short of it, and only a
 detour gets it out. Those episodes are a minority of uniform draws (about
 one in four on the 3R, one in six on the 7R), so PPO sees few of them. The
 ``hard_starts`` key of a block (``{episodes: E, fraction: f}``) runs the
-proportional end-effector controller :class:`Proportional` through the
+proportional end-effector controller
+:class:`~rcc_gym.agents.ProportionalOperator` through the
 training filter on ``E`` fresh episodes, keeps those it misses in a
 :class:`~rcc_gym.envs.vector.StartPool`, and every training reset replays
 one of them with probability ``f``. Evaluations keep the uniform draws.
@@ -19,26 +20,22 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from rcc_gym.agents import ProportionalOperator
 from rcc_gym.envs.vector import StartPool
 from rcc_gym.errors import InvalidConfigError
-from train.evaluate import batched_episodes
+from rcc_gym.evaluation import batched_episodes
 
 CURRICULUM_SEED_OFFSET = 2_000_000
 """Seeds of the curriculum's episodes start here: apart from the evaluation seeds (``1_000_000 + i``)."""
 
 
-class Proportional:
-    """``a = clip(gain·(x* − x)/ee_speed, −1, 1)`` from the observations' last ``m`` entries, with SB3's ``predict``.
-
-    Operational actions; ``obs`` may be one observation or a batch.
-    """
-
-    def __init__(self, env_id: str, gain: float) -> None:
-        arm = gym.make(env_id, safety_filter=None).unwrapped
-        self.m, self.scale = arm.m, gain / arm.ee_speed
-
-    def predict(self, obs: np.ndarray, deterministic: bool = True) -> tuple[np.ndarray, None]:
-        return np.clip(self.scale * obs[..., -self.m :], -1.0, 1.0), None
+def proportional(env_id: str, gain: float = 5.0) -> ProportionalOperator:
+    """The proportional controller for the arm of ``env_id`` (read from a raw env, closed again)."""
+    env = gym.make(env_id, safety_filter=None, action_type="operational")
+    try:
+        return ProportionalOperator(env, gain=gain)
+    finally:
+        env.close()
 
 
 def parse_hard_starts(value: Any) -> tuple[int, float] | None:
@@ -64,7 +61,7 @@ def greedy_misses(
     num_envs: int = 256,
     **env_kwargs: Any,
 ) -> StartPool:
-    """The episodes among ``episodes`` fresh ones that :class:`Proportional` misses, as a pool.
+    """The episodes among ``episodes`` fresh ones that :class:`~rcc_gym.agents.ProportionalOperator` misses, as a pool.
 
     Runs the batched env of ``env_id`` with ``env_kwargs`` (the training
     filter and its options; the action type is operational) for full episodes
@@ -75,7 +72,7 @@ def greedy_misses(
     """
     kwargs = env_kwargs | {"action_type": "operational"}
     kwargs.pop("success_bonus", None)  # the reward does not matter here
-    controller = Proportional(env_id, gain)
+    controller = proportional(env_id, gain)
     starts, targets = [], []
     first = CURRICULUM_SEED_OFFSET + 100_000 * seed
     for venv, obs in batched_episodes(env_id, episodes, first, num_envs, kwargs):
