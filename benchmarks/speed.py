@@ -97,7 +97,6 @@ def filter_times(states: list, repeats: int) -> dict[str, Any]:
     out: dict[str, Any] = {}
     variants = {
         "rcc": ("rcc", None),
-        "rcc-numpy": ("rcc", {"backend": "numpy"}),
         "qp": ("qp", None),
         "mink": ("mink", None),
     }
@@ -261,7 +260,7 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
         loop_rate = float("nan")
         for n in sorted(ns):
             venv, batched = _batched(env_id, n, rng)
-            numpy_venv, batched_numpy = _batched(env_id, n, rng, filter_kwargs={"backend": "numpy"})
+            numpy_venv, batched_numpy = _batched(env_id, n, rng)  # a second env: the filter has one backend
             variants = {"batched": batched, "batched_numpy": batched_numpy, "floor_1_data": _floor(env_id, n, 1, rng)}
             if n <= FLOOR_MAX_DATA:
                 variants["floor_n_data"] = _floor(env_id, n, n, rng)
@@ -282,7 +281,6 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
                 loop_rate = rates["loop"]["median"]  # per env step, flat in N: reused above LOOP_MAX_N
             row["speedup_vs_loop"] = b / loop_rate
             row["loop_measured_at_N"] = min(n, LOOP_MAX_N)
-            row["compiled_over_numpy_backend"] = b / rates["batched_numpy"]["median"]
             rows.append(row)
             venv.close()
             numpy_venv.close()
@@ -356,7 +354,7 @@ def markdown(results: dict[str, Any]) -> str:
         )
     lines += ["", "### (c) batched env (rcc filter), env-steps/s", ""]
     lines += [
-        "| id | N | batched | numpy backend | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
+        "| id | N | batched | batched (2nd env) | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
         "| batched/floor(1) cost | batched/floor(N) cost | filter µs | MuJoCo µs |",
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]

@@ -17,7 +17,7 @@ from rcc_gym.control.bounds import (
 )
 from rcc_gym.control.displaced import displaced_velocity
 from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter, saturated_velocity
-from rcc_gym.control.ivk import normalised_weights, prioritized_ivk, weighted_pinv
+from rcc_gym.control.ivk import normalised_weights, null_space_velocity, prioritized_ivk, weighted_pinv, weighted_solve
 from rcc_gym.control.limits import JointLimits
 from rcc_gym.control.obstacles import (
     Obstacles,
@@ -47,6 +47,7 @@ __all__ = [
     "joint_box",
     "max_deceleration_velocity",
     "normalised_weights",
+    "null_space_velocity",
     "obstacle_rows",
     "paper_stop_distance",
     "position_bounds_compatible",
@@ -57,4 +58,5 @@ __all__ = [
     "stop_travel_bound",
     "velocity_bounds",
     "weighted_pinv",
+    "weighted_solve",
 ]

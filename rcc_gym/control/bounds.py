@@ -1,10 +1,12 @@
 r"""Joint-level constraints as one admissible interval per joint on the command.
 
 Every joint-level constraint of the paper is an interval on the next velocity
-command ``v(k)`` [rad/s]. Each function below returns ``(lower, upper)`` of one
-constraint family; :func:`joint_box` intersects them in one visible expression.
-All functions broadcast over leading batch dimensions: ``q``, ``v_prev`` have
-shape ``(..., n)`` and the returned bounds too.
+command ``v(k)`` [rad/s]. Each constraint family is one compiled function of
+one joint (``*_interval``, returning ``(lower, upper)``);
+:func:`joint_interval` intersects them in one visible expression. The public
+functions (``*_bounds``, :func:`joint_box`) broadcast those same functions
+over leading batch dimensions as NumPy ufuncs: ``q``, ``v_prev`` have shape
+``(..., n)`` and the returned bounds too.
 
 The discrete model is (27): ``q(k+1) = q(k) + v(k)·dt``; the acceleration of
 iteration k is ``(v(k) - v(k-1))/dt``.
@@ -14,12 +16,131 @@ from __future__ import annotations
 
 from typing import Literal
 
+import numba as nb
 import numpy as np
 
+from rcc_gym.control._jit import JIT, UFUNC
 from rcc_gym.control.limits import FloatArray, JointLimits
 
 PositionForm = Literal["compatible", "intuitive"]
 UVariant = Literal["U+", "U"]
+
+# -- one joint, compiled --------------------------------------------------------------------------
+
+
+@nb.njit(**JIT)
+def acceleration_interval(
+    v_prev: float, a_min: float, a_max: float, dt: float
+) -> tuple[float, float]:  # pragma: no cover
+    r"""Acceleration limits (8): ``v(k-1) + a_min·dt <= v <= v(k-1) + a_max·dt`` [rad/s]."""
+    return v_prev + a_min * dt, v_prev + a_max * dt
+
+
+@nb.njit(**JIT)
+def intuitive_interval(q: float, q_min: float, q_max: float, dt: float) -> tuple[float, float]:  # pragma: no cover
+    r"""Position limits in the intuitive form (6): ``(q_min - q)/dt <= v <= (q_max - q)/dt`` [rad/s]."""
+    return (q_min - q) / dt, (q_max - q) / dt
+
+
+@nb.njit(**JIT)
+def compatible_bound_of(distance: float, deceleration: float, dt: float, plus: bool) -> float:  # pragma: no cover
+    r"""``U(D, A)`` of (10), (33) [rad/s] (see :func:`compatible_bound`); ``plus``: ``max(U, 0)``."""
+    d = max(distance, 0.0)
+    s = np.sqrt(2.0 * deceleration * d) / (deceleration * dt)
+    u = (d + 0.5 * (s * s - s) * deceleration * dt * dt) / ((s + 1.0) * dt)
+    return max(u, 0.0) if plus else u
+
+
+@nb.njit(**JIT)
+def compatible_interval(
+    q: float, q_min: float, q_max: float, a_min: float, a_max: float, dt: float, plus: bool
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    r"""Position limits compatible with (8), (9) **[corrected]**, (33).
+
+    ``-U(q - q_min, a_max) <= v <= U(q_max - q, -a_min)`` [rad/s].
+    """
+    return -compatible_bound_of(q - q_min, a_max, dt, plus), compatible_bound_of(q_max - q, -a_min, dt, plus)
+
+
+@nb.njit(**JIT)
+def joint_interval(
+    q: float,
+    v_prev: float,
+    q_min: float,
+    q_max: float,
+    v_min: float,
+    v_max: float,
+    a_min: float,
+    a_max: float,
+    dt: float,
+    compatible: bool,
+    plus: bool,
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    r"""The admissible interval of one joint: velocity (7) ∩ acceleration (8) ∩ position (9)/(33) or (6)."""
+    acc_lo, acc_hi = acceleration_interval(v_prev, a_min, a_max, dt)
+    if compatible:
+        pos_lo, pos_hi = compatible_interval(q, q_min, q_max, a_min, a_max, dt, plus)
+    else:
+        pos_lo, pos_hi = intuitive_interval(q, q_min, q_max, dt)
+    lower = max(max(v_min, acc_lo), pos_lo)
+    upper = min(min(v_max, acc_hi), pos_hi)
+    return lower, upper
+
+
+@nb.njit(**JIT)
+def max_deceleration_of(v_prev: float, a_min: float, a_max: float, dt: float) -> float:  # pragma: no cover
+    r"""Maximal-deceleration velocity (12)-(13) of one joint [rad/s] (see :func:`max_deceleration_velocity`)."""
+    if v_prev > 0.0:
+        return max(v_prev + a_min * dt, 0.0)
+    return min(v_prev + a_max * dt, 0.0)
+
+
+# -- broadcasting wrappers ------------------------------------------------------------------------
+
+_PAIR = "void(float64, float64, float64, float64, float64[:], float64[:])"
+
+
+@nb.guvectorize([_PAIR], "(),(),(),()->(),()", **UFUNC)
+def _acceleration(v_prev, a_min, a_max, dt, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    lo[0], hi[0] = acceleration_interval(v_prev, a_min, a_max, dt)
+
+
+@nb.guvectorize([_PAIR], "(),(),(),()->(),()", **UFUNC)
+def _intuitive(q, q_min, q_max, dt, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    lo[0], hi[0] = intuitive_interval(q, q_min, q_max, dt)
+
+
+@nb.vectorize(["float64(float64, float64, float64, boolean)"], **UFUNC)
+def _compatible_bound(distance, deceleration, dt, plus):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    return compatible_bound_of(distance, deceleration, dt, plus)
+
+
+@nb.guvectorize(
+    ["void(float64, float64, float64, float64, float64, float64, boolean, float64[:], float64[:])"],
+    "(),(),(),(),(),(),()->(),()",
+    **UFUNC,
+)
+def _compatible(q, q_min, q_max, a_min, a_max, dt, plus, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover
+    lo[0], hi[0] = compatible_interval(q, q_min, q_max, a_min, a_max, dt, plus)
+
+
+@nb.guvectorize(
+    [
+        "void(float64, float64, float64, float64, float64, float64, float64, float64, float64, boolean, boolean,"
+        " float64[:], float64[:])"
+    ],
+    "(),(),(),(),(),(),(),(),(),(),()->(),()",
+    **UFUNC,
+)
+def _joint(q, v_prev, q_min, q_max, v_min, v_max, a_min, a_max, dt, compatible, plus, lo, hi):  # noqa: ANN001, ANN202
+    lo[0], hi[0] = joint_interval(
+        q, v_prev, q_min, q_max, v_min, v_max, a_min, a_max, dt, compatible, plus
+    )  # pragma: no cover
+
+
+@nb.vectorize(["float64(float64, float64, float64, float64)"], **UFUNC)
+def _max_deceleration(v_prev, a_min, a_max, dt):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    return max_deceleration_of(v_prev, a_min, a_max, dt)
 
 
 def velocity_bounds(limits: JointLimits) -> tuple[FloatArray, FloatArray]:
@@ -28,8 +149,8 @@ def velocity_bounds(limits: JointLimits) -> tuple[FloatArray, FloatArray]:
 
 
 def acceleration_bounds(v_prev: FloatArray, limits: JointLimits, dt: float) -> tuple[FloatArray, FloatArray]:
-    r"""Acceleration limits (8): ``v(k-1) + a_min·dt <= v <= v(k-1) + a_max·dt`` [rad/s]."""
-    return v_prev + limits.a_min * dt, v_prev + limits.a_max * dt
+    r"""Acceleration limits (8): ``v(k-1) + a_min·dt <= v <= v(k-1) + a_max·dt`` [rad/s]. Shapes (..., n)."""
+    return _acceleration(v_prev, limits.a_min, limits.a_max, dt)
 
 
 def position_bounds_intuitive(q: FloatArray, limits: JointLimits, dt: float) -> tuple[FloatArray, FloatArray]:
@@ -38,7 +159,7 @@ def position_bounds_intuitive(q: FloatArray, limits: JointLimits, dt: float) -> 
     Not compatible with (8): near a limit at speed the two intervals are
     disjoint (the paper's Fig. 4). Kept for the strawman Algorithm 1.
     """
-    return (limits.q_min - q) / dt, (limits.q_max - q) / dt
+    return _intuitive(q, limits.q_min, limits.q_max, dt)
 
 
 def compatible_bound(distance: FloatArray, deceleration: FloatArray, dt: float, variant: UVariant = "U+") -> FloatArray:
@@ -56,10 +177,7 @@ def compatible_bound(distance: FloatArray, deceleration: FloatArray, dt: float, 
     (0) outside the box. ``variant="U+"`` (default) returns ``max(U, 0)``,
     which closes that corner case; ``"U"`` is the printed formula.
     """
-    d = np.maximum(distance, 0.0)
-    s = np.sqrt(2.0 * deceleration * d) / (deceleration * dt)
-    u = (d + 0.5 * (s * s - s) * deceleration * dt * dt) / ((s + 1.0) * dt)
-    return np.maximum(u, 0.0) if variant == "U+" else u
+    return _compatible_bound(distance, deceleration, dt, variant == "U+")
 
 
 def position_bounds_compatible(
@@ -71,9 +189,7 @@ def position_bounds_compatible(
     mirror image of the upper one **[corrected]**: the paper prints it with
     ``<`` and ``q_min - q``, which its appendix's derivation does not give.
     """
-    upper = compatible_bound(limits.q_max - q, -limits.a_min, dt, variant)
-    lower = -compatible_bound(q - limits.q_min, limits.a_max, dt, variant)
-    return lower, upper
+    return _compatible(q, limits.q_min, limits.q_max, limits.a_min, limits.a_max, dt, variant == "U+")
 
 
 def max_deceleration_velocity(v_prev: FloatArray, limits: JointLimits, dt: float) -> FloatArray:
@@ -83,11 +199,7 @@ def max_deceleration_velocity(v_prev: FloatArray, limits: JointLimits, dt: float
     ``min(v(k-1) + a_max·dt, 0)``. The configuration ``q_decM = q + v_dec·dt``
     (11) lies in the compatible box (the paper's II-C claim, tested).
     """
-    return np.where(
-        v_prev > 0.0,
-        np.maximum(v_prev + limits.a_min * dt, 0.0),
-        np.minimum(v_prev + limits.a_max * dt, 0.0),
-    )
+    return _max_deceleration(v_prev, limits.a_min, limits.a_max, dt)
 
 
 def joint_box(
@@ -98,7 +210,7 @@ def joint_box(
     position_form: PositionForm = "compatible",
     variant: UVariant = "U+",
 ) -> tuple[FloatArray, FloatArray]:
-    r"""Admissible interval ``[lower, upper]`` of every joint's next command [rad/s].
+    r"""Admissible interval ``[lower, upper]`` of every joint's next command [rad/s] (:func:`joint_interval`).
 
     .. math::
         lower = \max(v_{min},\ v(k-1) + a_{min}dt,\ \text{position lower})\\
@@ -108,12 +220,8 @@ def joint_box(
     intuitive form (6). In configuration space the box is
     ``E_C(k) = [q + lower·dt, q + upper·dt]``. Shapes (..., n).
     """
-    vel_lo, vel_hi = velocity_bounds(limits)
-    acc_lo, acc_hi = acceleration_bounds(v_prev, limits, dt)
-    if position_form == "compatible":
-        pos_lo, pos_hi = position_bounds_compatible(q, limits, dt, variant)
-    else:
-        pos_lo, pos_hi = position_bounds_intuitive(q, limits, dt)
-    lower = np.maximum(np.maximum(vel_lo, acc_lo), pos_lo)
-    upper = np.minimum(np.minimum(vel_hi, acc_hi), pos_hi)
-    return lower, upper
+    lim = limits
+    return _joint(
+        q, v_prev, lim.q_min, lim.q_max, lim.v_min, lim.v_max, lim.a_min, lim.a_max, dt,
+        position_form == "compatible", variant == "U+",
+    )  # fmt: skip

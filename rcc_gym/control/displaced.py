@@ -9,15 +9,20 @@ task does not ask for. Besides the paper's centre (20) and maximal
 deceleration (21), ``"damped_centre"`` (this package's) is the centre moved
 against the arm's self-motion, so that a redundant arm told to hold its end
 effector still comes to rest (see :func:`damped_centre_velocity`).
+
+Each choice is one compiled function of one state; the public functions
+broadcast it over leading batch dimensions.
 """
 
 from __future__ import annotations
 
 from typing import Literal
 
+import numba as nb
 import numpy as np
 
-from rcc_gym.control.ivk import normalised_weights, weighted_solve
+from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control.ivk import cho_solve, damped_gram_factor, normalise
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.errors import InvalidConfigError
 
@@ -28,6 +33,91 @@ SELF_MOTION_DAMPING = 0.5
 """Share of its deceleration room that a joint spends per period on the self-motion (``damped_centre``)."""
 
 
+# -- one state, compiled ----------------------------------------------------------------------------
+
+
+@nb.njit(**JIT)
+def centre_of(lower: float, upper: float) -> float:  # pragma: no cover - compiled
+    r"""Centre (20): ``v_b0 = (lower + upper)/2`` [rad/s]."""
+    return 0.5 * (lower + upper)
+
+
+@nb.njit(**JIT)
+def max_deceleration_point(v_dec: float, lower: float, upper: float) -> float:  # pragma: no cover - compiled
+    r"""Maximal deceleration (21): ``v_b0 = v_dec``, clipped into ``[lower, upper]`` [rad/s]."""
+    return min(max(v_dec, lower), upper)
+
+
+@nb.njit(**JIT)
+def damped_centre_into(
+    lower: np.ndarray,
+    upper: np.ndarray,
+    v_prev: np.ndarray,
+    jac: np.ndarray,
+    brake_pos: np.ndarray,
+    brake_neg: np.ndarray,
+    lam2: float,
+    beta: float,
+    w: np.ndarray,
+    y: np.ndarray,
+    g: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""``v_b0`` (n,) of :func:`damped_centre_velocity` for one state, into ``out``.
+
+    ``brake_pos``/``brake_neg`` (n,): the speed [rad/s] a joint may shed in one
+    period moving in the positive/negative direction (``-a_min·dt``, ``a_max·dt``);
+    ``lam2 = λ²``, ``beta = β``; ``w`` (n,), ``y`` (m,) and ``g`` (m, m + 1) are scratch.
+    """
+    n, m = lower.size, jac.shape[0]
+    for i in range(n):
+        w[i] = upper[i] - lower[i]
+    normalise(w)
+    chol = damped_gram_factor(jac, w, lam2, g)
+    for r in range(m):  # J v over the joints with room (a pinned joint, w = 0, is left out)
+        s = 0.0
+        for j in range(n):
+            if w[j] > 0.0:
+                s += jac[r, j] * v_prev[j]
+        y[r] = s
+    cho_solve(chol, y)
+    ratio = np.inf
+    for j in range(n):  # z = u - W Jᵀ (J W Jᵀ + λ²I)⁻¹ J u, u = v where w > 0 (else 0), kept in out
+        s = 0.0
+        for r in range(m):
+            s += jac[r, j] * y[r]
+        z = (v_prev[j] if w[j] > 0.0 else 0.0) - w[j] * s
+        out[j] = z
+        if z != 0.0:
+            ratio = min(ratio, (brake_pos[j] if z > 0.0 else brake_neg[j]) / abs(z))
+    kappa = min(1.0, beta * ratio)
+    for j in range(n):
+        quarter = 0.25 * max(upper[j] - lower[j], 0.0)
+        value = centre_of(lower[j], upper[j]) - kappa * out[j]
+        out[j] = min(max(value, lower[j] + quarter), upper[j] - quarter)
+
+
+# -- broadcasting wrappers ---------------------------------------------------------------------------
+
+
+@nb.vectorize(["float64(float64, float64, float64, boolean)"], **UFUNC)
+def _displaced(lower, upper, v_dec, centre):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    return centre_of(lower, upper) if centre else max_deceleration_point(v_dec, lower, upper)
+
+
+@nb.guvectorize(
+    ["void(float64[:], float64[:], float64[:], float64[:, :], float64[:], float64[:], float64, float64[:])"],
+    "(n),(n),(n),(m,n),(n),(n),()->(n)",
+    **UFUNC,
+)
+def _damped_centre(lower, upper, v_prev, jac, brake_pos, brake_neg, lam2, out):  # noqa: ANN001, ANN202
+    m = jac.shape[0]  # pragma: no cover - compiled
+    damped_centre_into(
+        lower, upper, v_prev, jac, brake_pos, brake_neg, lam2, SELF_MOTION_DAMPING,
+        np.empty(lower.size), np.empty(m), np.empty((m, m + 1)), out,
+    )  # fmt: skip
+
+
 def displaced_velocity(lower: FloatArray, upper: FloatArray, v_dec: FloatArray, choice: DisplacedChoice) -> FloatArray:
     r"""``v_b0`` [rad/s] for the centre (20) or the maximal-deceleration point (21).
 
@@ -35,11 +125,11 @@ def displaced_velocity(lower: FloatArray, upper: FloatArray, v_dec: FloatArray, 
     (12)-(13), clipped into ``[lower, upper]`` so that rounding (or a box
     tightened by other rows) never puts ``q_b`` outside ``E_C``. Shape (..., n).
     """
-    if choice == "centre":
-        return 0.5 * (lower + upper)
-    if choice == "max_deceleration":
-        return np.minimum(np.maximum(v_dec, lower), upper)
-    raise InvalidConfigError(f"choice must be 'centre' or 'max_deceleration', got {choice!r} (damped_centre_velocity)")
+    if choice not in ("centre", "max_deceleration"):
+        raise InvalidConfigError(
+            f"choice must be 'centre' or 'max_deceleration', got {choice!r} (damped_centre_velocity)"
+        )
+    return _displaced(lower, upper, v_dec, choice == "centre")
 
 
 def damped_centre_velocity(
@@ -90,13 +180,4 @@ def damped_centre_velocity(
         dt: control period [s].
         damping: the IVK's damping ``λ`` (the same projector as the IVK's).
     """
-    centre = 0.5 * (lower + upper)
-    weights = normalised_weights(upper - lower)
-    free = np.where(weights > 0.0, v_prev, 0.0)  # pinned joints (no room) move as the box says
-    z = free - weighted_solve(jacobian, weights, damping, (jacobian @ free[..., None])[..., 0])
-    room = np.where(z > 0.0, -limits.a_min, limits.a_max) * dt
-    size = np.abs(z)
-    ratio = np.divide(room, size, out=np.full_like(size, np.inf), where=size > 0.0)
-    kappa = np.minimum(1.0, SELF_MOTION_DAMPING * np.min(ratio, axis=-1, keepdims=True))
-    quarter = 0.25 * np.maximum(upper - lower, 0.0)
-    return np.minimum(np.maximum(centre - kappa * z, lower + quarter), upper - quarter)
+    return _damped_centre(lower, upper, v_prev, jacobian, -limits.a_min * dt, limits.a_max * dt, float(damping) ** 2)

@@ -18,6 +18,15 @@ Algorithm 2 of the paper, per call:
 ``scheme="algorithm1"`` is the paper's strawman instead: the intuitive position
 form (6), no displaced configuration (``q_b = q``), scaling from ``q(k)``.
 
+Steps 1-2 are one compiled loop over the batch (:func:`_prepare_batch`), and
+steps 3-4 another (:func:`_operational_batch`, :func:`_joint_batch`); between
+them the caller's forward kinematics gives ``X_b``. The loops only compose
+the compiled equations of :mod:`~rcc_gym.control.bounds`,
+:mod:`~rcc_gym.control.obstacles`, :mod:`~rcc_gym.control.displaced`,
+:mod:`~rcc_gym.control.ivk` and :mod:`~rcc_gym.control.scaling`: each
+equation has one implementation, which the public functions of those modules
+broadcast as well.
+
 Everything broadcasts over leading batch dimensions: ``q``, ``v_prev`` (..., n).
 """
 
@@ -28,34 +37,36 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
+import numba as nb
 import numpy as np
 
-from rcc_gym.control import kernels
-from rcc_gym.control.bounds import PositionForm, UVariant, joint_box, max_deceleration_velocity
+from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control.bounds import PositionForm, UVariant, joint_interval, max_deceleration_of
 from rcc_gym.control.displaced import (
     DISPLACED_CHOICES,
     SELF_MOTION_DAMPING,
     DisplacedChoice,
-    damped_centre_velocity,
-    displaced_velocity,
+    centre_of,
+    damped_centre_into,
+    max_deceleration_point,
 )
-from rcc_gym.control.ivk import Task, normalised_weights, prioritized_ivk
+from rcc_gym.control.ivk import Task, normalise, prioritized
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.control.obstacles import (
     Obstacles,
     StopTest,
-    brake_bounds,
-    braking_joints,
-    obstacle_rows,
+    brake_interval,
+    braking_joints_into,
+    obstacle_rows_into,
     paper_stop_distance,
-    stop_travel_bound,
+    stop_test_fires,
+    stop_travel_bound_into,
 )
-from rcc_gym.control.scaling import box_exceedance, displaced_command, exceedance, scale_factor
+from rcc_gym.control.scaling import command_of, exceedances_into, rooms_into, scale_factor_of
 from rcc_gym.errors import InvalidConfigError, InvalidStateError
 
 Scheme = Literal["displaced", "algorithm1"]
 Law = Literal["hierarchy", "passive"]
-Backend = Literal["compiled", "numpy"]
 
 BOX_TOLERANCE = 1e-9
 """Slack [rad/s] (or [m/s] for obstacle rows) below which a bound counts as met.
@@ -64,6 +75,336 @@ Rounding in (33) and in ``q + v·dt`` costs a few ulps; a gap larger than this
 between ``lower`` and ``upper`` is an empty box, and an obstacle row whose room
 at ``q_b`` is below ``-BOX_TOLERANCE`` triggers the fallback.
 """
+
+
+# -- (22) -------------------------------------------------------------------------------------------
+
+
+@nb.njit(**JIT)
+def saturated_velocity_into(error: np.ndarray, h: float, dt: float, out: np.ndarray) -> None:  # pragma: no cover
+    r"""Task velocity (22) **[corrected]** of one state into ``out`` (see :func:`saturated_velocity`)."""
+    norm = 0.0
+    for i in range(error.size):
+        norm += error[i] * error[i]
+    norm = np.sqrt(norm)
+    speed = min(h, norm / dt)
+    for i in range(error.size):
+        out[i] = error[i] * speed / norm if norm > 0.0 else 0.0
+
+
+@nb.guvectorize(["void(float64[:], float64, float64, float64[:])"], "(m),(),()->(m)", **UFUNC)
+def _saturated(error, h, dt, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    saturated_velocity_into(error, h, dt, out)
+
+
+def saturated_velocity(error: FloatArray, h: float, dt: float) -> FloatArray:
+    r"""Task velocity (22) **[corrected]** [m/s]: ``ẋ = e/‖e‖·min(h, ‖e‖/dt)`` for a task error ``e`` [m], (..., m).
+
+    The velocity that closes the error in one period, saturated at ``h``. The
+    paper prints ``max(h, ‖·‖)…δt``, which would never be small.
+    """
+    return _saturated(error, h, dt)
+
+
+# -- the compiled loops: their packed arguments -------------------------------------------------------
+
+# cfg (float64): the filter's numbers; flags (int64): its choices for this call.
+_DT, _ENVELOPE, _LAM2_CENTRE, _BETA, _H, _EX_MAX, _LAM2, _TOL = range(8)
+_COMPATIBLE, _PLUS, _DISPLACED, _STOP, _CHOICE, _PASSIVE = range(6)
+_NO_STOP, _PAPER, _BOUND = 0, 1, 2
+_CENTRE, _MAX_DECELERATION, _DAMPED_CENTRE = 0, 1, 2
+# Outputs, per state: reals (7, n), joint flags (3, n), pair flags (4, k), state flags (2,).
+_LOWER, _UPPER, _V_DEC, _V_B0, _Q_B, _COMMAND, _V_B = range(7)
+_BRAKING, _PASSIVE_J, _ACTIVE_J = range(3)
+_TRIGGERED, _INSIDE, _PASSIVE_O, _ACTIVE_O = range(4)
+_FALLBACK, _INCOMPATIBLE = range(2)
+
+
+# -- steps 1-2: the constraints and q_b, compiled -----------------------------------------------------
+
+
+@nb.njit(**JIT)
+def _prepare_batch(
+    q: np.ndarray,
+    v_prev: np.ndarray,
+    lim: np.ndarray,
+    cfg: np.ndarray,
+    flags: np.ndarray,
+    normal: np.ndarray,
+    point_jac: np.ndarray,
+    distance: np.ndarray,
+    d_stop: np.ndarray,
+    reach: np.ndarray,
+    jac: np.ndarray,
+    reals: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    joint_flags: np.ndarray,
+    pair_flags: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""Steps 1-2 of Algorithm 2 for a batch of B states (the leading axis).
+
+    Inputs: ``q``, ``v_prev`` (B, n); ``lim`` (6, n), the rows ``q_min, q_max,
+    v_min, v_max, a_min, a_max``; the obstacle pairs ``normal`` (B, k, 3),
+    ``point_jac`` (B, k, 3, n), ``distance`` (B, k), the paper's ``d_stop``
+    (B, k) (15) or the ``reach`` (k, n) (the bound test); ``jac`` (B, m, n)
+    for the damped centre. Outputs (every one written): ``reals[:5]`` the box
+    ``lower, upper`` after the braking (17), ``v_dec`` (12)-(13), ``v_b0``,
+    ``q_b`` (B, n); ``rows`` (B, k, n) and ``row_limits`` (B, k) of (5);
+    ``joint_flags[_BRAKING]`` (B, n); ``pair_flags[_TRIGGERED]`` (16) and
+    ``pair_flags[_INSIDE]`` (``d < 0``), (B, k).
+    """
+    size, n = q.shape
+    k = distance.shape[1]
+    dt, envelope = cfg[_DT], cfg[_ENVELOPE]
+    compatible, plus, displaced = flags[_COMPATIBLE] != 0, flags[_PLUS] != 0, flags[_DISPLACED] != 0
+    stop, choice = flags[_STOP], flags[_CHOICE]
+    q_min, q_max, v_min, v_max, a_min, a_max = lim[0], lim[1], lim[2], lim[3], lim[4], lim[5]
+    theta, travel = np.empty(n), np.empty(k)
+    m = jac.shape[1]
+    w, y, g = np.empty(n), np.empty(m), np.empty((m, m + 1))
+    brake_pos, brake_neg = -a_min * dt, a_max * dt
+    lower, upper, v_dec, v_b0, q_b = reals[_LOWER], reals[_UPPER], reals[_V_DEC], reals[_V_B0], reals[_Q_B]
+    braking, triggered, inside = joint_flags[_BRAKING], pair_flags[_TRIGGERED], pair_flags[_INSIDE]
+    for b in range(size):
+        for i in range(n):  # (7)-(9)/(33) or (6); (12)-(13)
+            lower[b, i], upper[b, i] = joint_interval(
+                q[b, i], v_prev[b, i], q_min[i], q_max[i], v_min[i], v_max[i], a_min[i], a_max[i], dt, compatible, plus
+            )
+            v_dec[b, i] = max_deceleration_of(v_prev[b, i], a_min[i], a_max[i], dt)
+        braking[b] = False
+        triggered[b] = False
+        if k:
+            obstacle_rows_into(normal[b], point_jac[b], distance[b], dt, rows[b], row_limits[b])  # (5)
+            for p in range(k):
+                inside[b, p] = distance[b, p] < 0.0
+        if k and displaced and stop != _NO_STOP:
+            if stop == _PAPER:  # d_stop (15) from the caller
+                for p in range(k):
+                    triggered[b, p] = stop_test_fires(distance[b, p], d_stop[b, p], envelope)  # (16)
+                braking_joints_into(triggered[b], rows[b], 1e-9, braking[b])
+            else:
+                stop_travel_bound_into(reach, lower[b], upper[b], a_min, a_max, dt, theta, travel)
+                for p in range(k):
+                    triggered[b, p] = stop_test_fires(distance[b, p], travel[p], envelope)  # (16)
+                braking_joints_into(triggered[b], reach, 0.0, braking[b])
+            for i in range(n):  # (17)
+                lower[b, i], upper[b, i] = brake_interval(
+                    lower[b, i], upper[b, i], braking[b, i], v_prev[b, i], v_dec[b, i], stop == _BOUND
+                )
+        if not displaced:  # Algorithm 1: q_b = q
+            v_b0[b] = 0.0
+        elif choice == _DAMPED_CENTRE:
+            damped_centre_into(
+                lower[b], upper[b], v_prev[b], jac[b], brake_pos, brake_neg, cfg[_LAM2_CENTRE], cfg[_BETA], w, y, g,
+                v_b0[b],
+            )  # fmt: skip
+        else:
+            for i in range(n):  # (20) or (21)
+                if choice == _CENTRE:
+                    v_b0[b, i] = centre_of(lower[b, i], upper[b, i])
+                else:
+                    v_b0[b, i] = max_deceleration_point(v_dec[b, i], lower[b, i], upper[b, i])
+        for i in range(n):
+            q_b[b, i] = q[b, i] + v_b0[b, i] * dt
+
+
+# -- steps 3-4: IVK from q_b, passive avoidance, scaling, compiled ------------------------------------
+
+
+@nb.njit(**JIT)
+def _finish(
+    b: int,
+    v_b: np.ndarray,
+    ex: np.ndarray,
+    room: np.ndarray,
+    reals: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    joint_flags: np.ndarray,
+    pair_flags: np.ndarray,
+    state_flags: np.ndarray,
+    p_out: np.ndarray,
+    displaced: bool,
+    tol: float,
+) -> None:  # pragma: no cover - compiled
+    r"""Scaling (26), command (19), fallback and diagnostics of state ``b``.
+
+    The fallback to ``v_dec`` (not in the paper, see ``FilterResult``): an
+    empty box, or an obstacle row already violated at ``q_b`` (``L_b < -tol``).
+    ``incompatible``: the command still breaks a row by more than ``tol``, or a
+    link is inside its obstacle.
+    """
+    lower, upper, v_b0, v_dec = reals[_LOWER, b], reals[_UPPER, b], reals[_V_B0, b], reals[_V_DEC, b]
+    command, active_j = reals[_COMMAND, b], joint_flags[_ACTIVE_J, b]
+    inside, active_o = pair_flags[_INSIDE, b], pair_flags[_ACTIVE_O, b]
+    n, k = lower.size, rows.shape[1]
+    p = scale_factor_of(ex)  # (26)
+    fb = False
+    if displaced:
+        for i in range(n):
+            fb |= lower[i] > upper[i] + tol  # an empty box
+        for g in range(k):
+            fb |= room[g] < -tol  # an obstacle row already violated at q_b
+    inc = False
+    for i in range(n):
+        c = v_dec[i] if fb else command_of(v_b0[i], p, v_b[i])  # (19)
+        command[i] = c
+        inc |= (c > upper[i] + tol) | (c < lower[i] - tol)
+        active_j[i] = (c >= upper[i] - tol) | (c <= lower[i] + tol)
+    for g in range(k):
+        rv = 0.0
+        for i in range(n):
+            rv += rows[b, g, i] * command[i]
+        inc |= (rv > row_limits[b, g] + tol) | inside[g]
+        active_o[g] = rv >= row_limits[b, g] - tol
+    p_out[b] = p
+    state_flags[_FALLBACK, b] = fb
+    state_flags[_INCOMPATIBLE, b] = inc
+
+
+@nb.njit(**JIT)
+def _operational_batch(
+    jac: np.ndarray,
+    target: np.ndarray,
+    x_b: np.ndarray,
+    jac2: np.ndarray,
+    xdot2: np.ndarray,
+    null: np.ndarray,
+    cfg: np.ndarray,
+    flags: np.ndarray,
+    reals: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    joint_flags: np.ndarray,
+    pair_flags: np.ndarray,
+    state_flags: np.ndarray,
+    p_out: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    r"""Steps 3-4 for a batch of operational requests; writes the outputs, returns the most iterations.
+
+    Per state, with ``w`` the normalised widths of the box and the rooms (25)
+    from ``q_b``: the task velocity (22) of ``e_b = X_des - X_b``; ``v_b`` by
+    the prioritized weighted IVK (23) (the passive obstacle rows first,
+    ``J_p·v_b = 0``; then the task; then the optional second task; then the
+    optional null-space velocity); with passive avoidance, while a row's
+    exceedance is above ``ex_max``, the worst row becomes passive (a joint
+    gets weight 0, an obstacle row joins the first level) and the IVK is
+    solved again; then :func:`_finish`.
+
+    Shapes: ``jac`` (B, m, n), ``target``/``x_b`` (B, m); ``jac2`` (B, m2, n),
+    ``xdot2`` (B, m2) (``m2 = 0``: no second task, leading size 1 allowed);
+    ``null`` (B, n) or (1, 0); the rest as :func:`_prepare_batch` left them.
+    Writes ``reals[_COMMAND]``, ``reals[_V_B]``, the passive and active flags,
+    ``state_flags`` and ``p_out`` (B,).
+    """
+    big_b, m, n = jac.shape
+    k, m2 = rows.shape[1], jac2.shape[1]
+    h, dt, ex_max, lam2, tol = cfg[_H], cfg[_DT], cfg[_EX_MAX], cfg[_LAM2], cfg[_TOL]
+    displaced, passive = flags[_DISPLACED] != 0, flags[_PASSIVE] != 0
+    has_null = null.shape[1] > 0
+    lower, upper, v_b0 = reals[_LOWER], reals[_UPPER], reals[_V_B0]
+    a = np.empty((k + m + m2, n))
+    xd = np.zeros(k + m + m2)
+    starts = np.empty(4, dtype=np.int64)
+    ex = np.empty(n + k)
+    up, down, room, w, wp = np.empty(n), np.empty(n), np.empty(k), np.empty(n), np.empty(n)
+    xdot = np.empty(m)
+    gram = np.empty((k + m + m2, k + m + m2 + 1))  # scratch of the solves
+    most = 1
+    for b in range(big_b):
+        v_b = reals[_V_B, b]
+        z = null[b] if has_null else null[0]
+        for i in range(m):
+            xdot[i] = target[b, i] - x_b[b, i]  # e_b
+        saturated_velocity_into(xdot, h, dt, xdot)  # (22)
+        for i in range(n):
+            w[i] = upper[b, i] - lower[b, i]
+        normalise(w)
+        rooms_into(lower[b], upper[b], v_b0[b], rows[b], row_limits[b], up, down, room)  # (25)
+        a[:m] = jac[b]
+        xd[:m] = xdot
+        if m2:
+            a[m : m + m2] = jac2[b]
+            xd[m : m + m2] = xdot2[b]
+        starts[0], starts[1], starts[2], starts[3] = 0, 0, m, m + m2
+        prioritized(a[: m + m2], xd[: m + m2], starts, w, lam2, z, v_b, gram)  # (23)
+        exceedances_into(v_b, up, down, rows[b], room, ex)
+        pj, po = joint_flags[_PASSIVE_J, b], pair_flags[_PASSIVE_O, b]
+        pj[:] = False
+        po[:] = False
+        it = 1
+        if passive and displaced:
+            while it <= n + k:
+                worst, best = 0, -1.0
+                for i in range(n + k):
+                    e = 0.0 if (pj[i] if i < n else po[i - n]) else ex[i]
+                    if e > best:
+                        worst, best = i, e
+                if not best > ex_max:
+                    break
+                if worst < n:
+                    pj[worst] = True
+                else:
+                    po[worst - n] = True
+                it += 1
+                kp = 0
+                for g in range(k):
+                    if po[g]:
+                        a[kp] = rows[b, g]
+                        xd[kp] = 0.0
+                        kp += 1
+                a[kp : kp + m] = jac[b]
+                xd[kp : kp + m] = xdot
+                if m2:
+                    a[kp + m : kp + m + m2] = jac2[b]
+                    xd[kp + m : kp + m + m2] = xdot2[b]
+                starts[0], starts[1], starts[2], starts[3] = 0, kp, kp + m, kp + m + m2
+                for i in range(n):
+                    wp[i] = 0.0 if pj[i] else w[i]
+                prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, z, v_b, gram)
+                exceedances_into(v_b, up, down, rows[b], room, ex)
+        most = max(most, it)
+        _finish(b, v_b, ex, room, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out, displaced, tol)
+    return most
+
+
+@nb.njit(**JIT)
+def _joint_batch(
+    v_des: np.ndarray,
+    cfg: np.ndarray,
+    flags: np.ndarray,
+    reals: np.ndarray,
+    rows: np.ndarray,
+    row_limits: np.ndarray,
+    joint_flags: np.ndarray,
+    pair_flags: np.ndarray,
+    state_flags: np.ndarray,
+    p_out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""Steps 3-4 for a batch of joint-velocity requests ``v_des`` (B, n) (see :meth:`RccFilter.joint_velocity`).
+
+    ``v_b = v_des - v_b0``, then the rooms (25), (26), (19) and :func:`_finish`;
+    an admissible request (``p = 1``, no fallback) comes back bit for bit
+    (``v_b0 + (v_des - v_b0)`` may round). Arguments as :func:`_operational_batch`.
+    """
+    big_b, n = v_des.shape
+    k = rows.shape[1]
+    displaced, tol = flags[_DISPLACED] != 0, cfg[_TOL]
+    lower, upper, v_b0 = reals[_LOWER], reals[_UPPER], reals[_V_B0]
+    ex = np.empty(n + k)
+    up, down, room = np.empty(n), np.empty(n), np.empty(k)
+    for b in range(big_b):
+        v_b = reals[_V_B, b]
+        for i in range(n):
+            v_b[i] = v_des[b, i] - v_b0[b, i]
+        rooms_into(lower[b], upper[b], v_b0[b], rows[b], row_limits[b], up, down, room)  # (25)
+        exceedances_into(v_b, up, down, rows[b], room, ex)
+        joint_flags[_PASSIVE_J, b] = False
+        pair_flags[_PASSIVE_O, b] = False
+        _finish(b, v_b, ex, room, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out, displaced, tol)
+        if p_out[b] == 1.0 and not state_flags[_FALLBACK, b]:
+            reals[_COMMAND, b] = v_des[b]
 
 
 @dataclass(frozen=True, eq=False)
@@ -122,15 +463,13 @@ class FilterResult:
     iterations: int
 
 
-def _flat(x: np.ndarray, batch: tuple[int, ...], tail: int, dtype: type = np.float64) -> np.ndarray:
-    """``x`` broadcast to ``batch``, flattened to (size, *tail shape), C-contiguous and writeable.
-
-    One compiled signature serves every caller; one state gives a view.
-    """
-    if not batch and x.ndim == tail:
-        return np.require(x[None], dtype, ("C", "W"))
-    shape = x.shape[x.ndim - tail :]
-    return np.require(np.broadcast_to(x, batch + shape).reshape((math.prod(batch),) + shape), dtype, ("C", "W"))
+def _flat(x: np.ndarray, batch: tuple[int, ...], size: int, tail: int) -> np.ndarray:
+    """``x`` broadcast to ``batch``, C-contiguous float64, as (size, *tail shape); a view when it can be."""
+    lead = x.ndim - tail
+    if x.shape[:lead] != batch:
+        x = np.broadcast_to(x, batch + x.shape[lead:])
+    x = np.ascontiguousarray(x, dtype=np.float64)
+    return x[None] if not batch else x.reshape((size,) + x.shape[len(batch) :])
 
 
 class RccFilter:
@@ -157,10 +496,6 @@ class RccFilter:
         envelope: environment envelope ``e`` of the stop test (16) [m], ``>= 0``.
         stop_test: ``"paper"`` (16) with ``d_stop`` (15), or ``"bound"`` (a
             provable travel bound, see :mod:`rcc_gym.control.obstacles`).
-        backend: steps 3-4 (IVK from ``q_b``, passive avoidance, scaling) in
-            one ``"compiled"`` call of :mod:`rcc_gym.control.kernels`
-            (default), or in ``"numpy"``, the readable reference the compiled
-            kernels are tested against.
     """
 
     def __init__(
@@ -178,7 +513,6 @@ class RccFilter:
         position_form: PositionForm | None = None,
         envelope: float = 0.01,
         stop_test: StopTest = "paper",
-        backend: Backend = "compiled",
     ) -> None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
@@ -187,7 +521,6 @@ class RccFilter:
         _check_choice("law", law, ("hierarchy", "passive"))
         _check_choice("variant", variant, ("U+", "U"))
         _check_choice("stop_test", stop_test, ("paper", "bound"))
-        _check_choice("backend", backend, ("compiled", "numpy"))
         if position_form is None:
             position_form = "intuitive" if scheme == "algorithm1" else "compatible"
         _check_choice("position_form", position_form, ("compatible", "intuitive"))
@@ -203,63 +536,94 @@ class RccFilter:
         self.variant: UVariant = variant
         self.position_form: PositionForm = position_form
         self.stop_test: StopTest = stop_test
-        self.backend: Backend = backend
-        # Speed [rad/s] a joint may shed per period moving up / down (damped_centre, compiled).
-        self._brake_rooms = (-limits.a_min * self.dt, limits.a_max * self.dt)
+        self._packed()
+
+    def _packed(self) -> None:
+        """What the compiled loops read, built once: limits as rows, numbers, choices, empty stand-ins."""
+        lim, n = self.limits, self.limits.n
+        self._lim = np.stack([lim.q_min, lim.q_max, lim.v_min, lim.v_max, lim.a_min, lim.a_max])
+        cfg = np.empty(8)
+        cfg[[_DT, _ENVELOPE, _H, _EX_MAX, _TOL]] = self.dt, self.envelope, self.h, self.ex_max, BOX_TOLERANCE
+        cfg[_LAM2_CENTRE], cfg[_LAM2], cfg[_BETA] = self.damping**2, self.damping * self.damping, SELF_MOTION_DAMPING
+        self._cfg = cfg
+        displaced = self.scheme == "displaced"
+        stop = (_PAPER if self.stop_test == "paper" else _BOUND) if displaced else _NO_STOP
+        choice = {"centre": _CENTRE, "max_deceleration": _MAX_DECELERATION, "damped_centre": _DAMPED_CENTRE}
+        base = [self.position_form == "compatible", self.variant == "U+", displaced, 0, 0, self.law == "passive"]
+        self._flags: dict[tuple[bool, bool], np.ndarray] = {}  # (obstacles?, operational?) -> flags
+        for pairs in (False, True):
+            for operational in (False, True):
+                flags = list(base)
+                flags[_STOP] = stop if pairs else _NO_STOP
+                # joint-velocity requests have no self-motion to damp: the centre
+                flags[_CHOICE] = choice[
+                    self.displaced if operational or self.displaced != "damped_centre" else "centre"
+                ]
+                self._flags[pairs, operational] = np.array(flags, dtype=np.int64)
+        self._empty = {"jac": np.zeros((1, 0, n)), "vec": np.zeros((1, 0)), "reach": np.zeros((0, n))}
 
     @property
     def n(self) -> int:
         """Number of joints."""
         return self.limits.n
 
-    # -- step 1: the constraints -------------------------------------------------
+    # -- steps 1-2 -----------------------------------------------------------------------------------
+
+    def _prepare(
+        self,
+        q: FloatArray,
+        v_prev: FloatArray,
+        obstacles: Obstacles | None,
+        batch: tuple[int, ...],
+        jacobian: FloatArray | None,
+    ) -> tuple:
+        """Allocate every output and run :func:`_prepare_batch` (steps 1-2) on the flattened batch."""
+        n = self.n
+        size = math.prod(batch)
+        empty = self._empty
+        k = 0 if obstacles is None else obstacles.distance.shape[-1]
+        flags = self._flags[k > 0, jacobian is not None]
+        reach = empty["reach"]
+        if k:
+            distance = _flat(obstacles.distance, batch, size, 1)
+            normal = _flat(obstacles.normal, batch, size, 2)
+            point_jac = _flat(obstacles.jacobian, batch, size, 3)
+            d_stop = distance
+            if flags[_STOP] == _PAPER:
+                d_stop = _flat(paper_stop_distance(obstacles, q, v_prev, self.limits, self.dt), batch, size, 1)
+            elif flags[_STOP] == _BOUND:
+                if obstacles.reach is None:
+                    raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
+                reach = np.ascontiguousarray(obstacles.reach, dtype=np.float64)
+        else:
+            distance = d_stop = np.empty((size, 0))
+            normal, point_jac = np.empty((size, 0, 3)), np.empty((size, 0, 3, n))
+        jac = _flat(jacobian, batch, size, 2) if flags[_CHOICE] == _DAMPED_CENTRE else empty["jac"]
+        reals = np.empty((7, size, n))
+        rows, row_limits = np.empty((size, k, n)), np.empty((size, k))
+        joint_flags, pair_flags = np.empty((3, size, n), dtype=bool), np.empty((4, size, k), dtype=bool)
+        _prepare_batch(
+            _flat(q, batch, size, 1), _flat(v_prev, batch, size, 1), self._lim, self._cfg, flags,
+            normal, point_jac, distance, d_stop, reach, jac, reals, rows, row_limits, joint_flags, pair_flags,
+        )  # fmt: skip
+        return size, flags, reals, rows, row_limits, joint_flags, pair_flags
 
     def constraints(self, q: FloatArray, v_prev: FloatArray, obstacles: Obstacles | None = None) -> Constraints:
         """Joint box (7)-(9), obstacle rows (5) and the braking (16)-(17) of one iteration."""
-        lim, dt = self.limits, self.dt
-        lower, upper = joint_box(q, v_prev, lim, dt, self.position_form, self.variant)
-        v_dec = max_deceleration_velocity(v_prev, lim, dt)
-        batch = q.shape[:-1]
-        if obstacles is None or obstacles.count == 0:
-            empty_rows = np.zeros(batch + (0, self.n))
-            none = np.zeros(batch + (0,), dtype=bool)
-            return Constraints(
-                lower,
-                upper,
-                v_dec,
-                empty_rows,
-                np.zeros(batch + (0,)),
-                none,
-                np.zeros(batch + (self.n,), dtype=bool),
-                none,
-            )
-        rows, row_limits = obstacle_rows(obstacles, dt)
-        if self.scheme == "algorithm1":
-            triggered = np.zeros(obstacles.distance.shape, dtype=bool)
-            return Constraints(
-                lower,
-                upper,
-                v_dec,
-                rows,
-                row_limits,
-                triggered,
-                np.zeros(batch + (self.n,), dtype=bool),
-                obstacles.distance < 0.0,
-            )
-        if self.stop_test == "paper":
-            d_stop = paper_stop_distance(obstacles, q, v_prev, lim, dt)
-            moves_pair = np.abs(rows) > 1e-9
-        else:
-            if obstacles.reach is None:
-                raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
-            d_stop = stop_travel_bound(obstacles.reach, lower, upper, lim, dt)
-            moves_pair = obstacles.reach > 0.0  # (m, n): braking_joints broadcasts it
-        # (16); a pair already inside its obstacle does not brake: its row (5) keeps it from going
-        # deeper, and braking would hold the arm in the obstacle (joints at rest stay at rest).
-        triggered = (obstacles.distance - d_stop < self.envelope) & (obstacles.distance >= 0.0)
-        braking = braking_joints(triggered, moves_pair)
-        lower, upper = brake_bounds(lower, upper, braking, v_prev, v_dec, pin=self.stop_test == "bound")
-        return Constraints(lower, upper, v_dec, rows, row_limits, triggered, braking, obstacles.distance < 0.0)
+        self._check_state(q, v_prev)
+        batch = self._batch(q, None, None, obstacles)
+        _, _, reals, rows, row_limits, joint_flags, pair_flags = self._prepare(q, v_prev, obstacles, batch, None)
+        n, k = self.n, rows.shape[1]
+        return Constraints(
+            lower=reals[_LOWER].reshape(batch + (n,)),
+            upper=reals[_UPPER].reshape(batch + (n,)),
+            v_dec=reals[_V_DEC].reshape(batch + (n,)),
+            rows=rows.reshape(batch + (k, n)),
+            row_limits=row_limits.reshape(batch + (k,)),
+            triggered=pair_flags[_TRIGGERED].reshape(batch + (k,)),
+            braking=joint_flags[_BRAKING].reshape(batch + (n,)),
+            inside=pair_flags[_INSIDE].reshape(batch + (k,)),
+        )
 
     # -- the two kinds of request ----------------------------------------------------
 
@@ -281,7 +645,9 @@ class RccFilter:
             jacobian: task Jacobian at ``q(k)`` [m/rad], (..., m, n); it is not
                 recomputed at ``q_b`` (III-D-3).
             target: desired task position ``X_des`` [m], (..., m).
-            forward: ``q' -> X(q')``, forward kinematics of the task, (..., m).
+            forward: ``q' -> X(q')``, forward kinematics of the task, (..., m);
+                called once, at ``q_b``, whose shape is the broadcast batch of
+                every argument, (..., n).
             obstacles: obstacle pairs at ``q(k)``, or ``None``.
             secondary: an optional second-priority task ``(J₂, ẋ₂)`` (23), whose
                 velocity ``ẋ₂`` is counted from ``q(k)``: from ``q_b`` the filter
@@ -294,29 +660,28 @@ class RccFilter:
         self._check_state(q, v_prev)
         if null_velocity is not None and np.shape(null_velocity)[-1:] != (self.n,):
             raise InvalidStateError(f"null_velocity must have shape (..., {self.n}), got {np.shape(null_velocity)}")
-        c = self.constraints(q, v_prev, obstacles)
-        v_b0 = self._displaced_velocity(c, v_prev, jacobian)
-        error = target - forward(q + v_b0 * self.dt)
-        second = None
-        if secondary is not None:
-            j2, x2 = secondary
-            second = (j2, x2 - (j2 @ v_b0[..., None])[..., 0])
-        null = None if null_velocity is None else null_velocity - v_b0  # counted from q_b
-        if self.backend == "compiled":  # (22) is computed in the kernel
-            return self._compiled(c, v_b0, (jacobian, error), second, null=null)
-        tasks: list[Task] = [(jacobian, saturated_velocity(error, self.h, self.dt))]  # (22)
-        if second is not None:
-            tasks.append(second)
-        weights = normalised_weights(c.upper - c.lower)
-        rooms = self._rooms(c, v_b0)
-        if self.law == "passive" and self.scheme == "displaced":
-            v_b, passive_j, passive_o, iterations, ex = self._passive_avoidance(tasks, weights, v_b0, c, rooms, null)
-        else:
-            v_b = prioritized_ivk(tasks, weights, self.damping, null)
-            passive_j = np.zeros(v_b.shape, dtype=bool)
-            passive_o = np.zeros(c.row_limits.shape, dtype=bool)
-            iterations, ex = 1, None
-        return self._finish(c, v_b0, v_b, passive_j, passive_o, iterations, ex, rooms)
+        batch = self._batch(q, jacobian, target, obstacles, secondary, null_velocity)
+        size, flags, reals, rows, row_limits, joint_flags, pair_flags = self._prepare(
+            q, v_prev, obstacles, batch, jacobian
+        )
+        shape = batch + (self.n,)
+        x_b = forward(reals[_Q_B, 0] if not batch else reals[_Q_B].reshape(shape))  # X_b = g(q_b)
+        empty = self._empty
+        j2, x2, z = empty["jac"], empty["vec"], empty["vec"]
+        if secondary is not None or null_velocity is not None:
+            v_b0 = reals[_V_B0].reshape(shape)
+            if secondary is not None:
+                j2 = np.asarray(secondary[0])
+                x2 = _flat(secondary[1] - (j2 @ v_b0[..., None])[..., 0], batch, size, 1)  # counted from q_b
+                j2 = _flat(j2, batch, size, 2)
+            if null_velocity is not None:
+                z = _flat(null_velocity - v_b0, batch, size, 1)  # counted from q_b
+        state_flags, p = np.empty((2, size), dtype=bool), np.empty(size)
+        iterations = _operational_batch(
+            _flat(jacobian, batch, size, 2), _flat(target, batch, size, 1), _flat(np.asarray(x_b), batch, size, 1),
+            j2, x2, z, self._cfg, flags, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p,
+        )  # fmt: skip
+        return _result(batch, reals, joint_flags, pair_flags, state_flags, p, iterations)
 
     def joint_velocity(
         self, q: FloatArray, v_prev: FloatArray, v_des: FloatArray, obstacles: Obstacles | None = None
@@ -330,255 +695,41 @@ class RccFilter:
         self._check_state(q, v_prev)
         if v_des.shape != q.shape:
             raise InvalidStateError(f"v_des must have shape {q.shape}, got {v_des.shape}")
-        c = self.constraints(q, v_prev, obstacles)
-        v_b0 = self._displaced_velocity(c, v_prev)
-        v_b = v_des - v_b0
-        if self.backend == "compiled":
-            result = self._compiled(c, v_b0, None, v_b=v_b)
-        else:
-            none_j = np.zeros(v_b.shape, dtype=bool)
-            none_o = np.zeros(c.row_limits.shape, dtype=bool)
-            result = self._finish(c, v_b0, v_b, none_j, none_o, 1)
-        # Admissible requests come back bit for bit (v_b0 + (v_des - v_b0) may round).
-        exact = (result.p == 1.0) & ~result.fallback
-        np.copyto(result.command, v_des, where=exact[..., None])
-        return result
+        batch = self._batch(q, None, None, obstacles)
+        size, flags, reals, rows, row_limits, joint_flags, pair_flags = self._prepare(q, v_prev, obstacles, batch, None)
+        state_flags, p = np.empty((2, size), dtype=bool), np.empty(size)
+        _joint_batch(
+            _flat(v_des, batch, size, 1), self._cfg, flags, reals, rows, row_limits, joint_flags, pair_flags,
+            state_flags, p,
+        )  # fmt: skip
+        return _result(batch, reals, joint_flags, pair_flags, state_flags, p, 1)
 
-    # -- steps 2 to 4 -------------------------------------------------------------------
+    # -- shapes -------------------------------------------------------------------------------------
 
-    def _compiled(
+    def _batch(
         self,
-        c: Constraints,
-        v_b0: FloatArray,
-        task: tuple[FloatArray, FloatArray] | None,
-        second: Task | None = None,
-        v_b: FloatArray | None = None,
-        null: FloatArray | None = None,
-    ) -> FilterResult:
-        """Steps 3-4 in one call of :mod:`rcc_gym.control.kernels`.
-
-        ``task`` is ``(J, e)``, the Jacobian and the task error from ``q_b``
-        (the kernel applies (22)); ``second`` a second task; ``null`` a joint
-        velocity for the null space of both (``null_velocity``); with
-        ``task=None`` the given ``v_b`` is scaled (joint-velocity requests).
-        """
-        leading = [v_b0.shape[:-1], c.rows.shape[:-2]]  # the batch every input broadcasts to
-        if task is not None:
-            leading += [task[0].shape[:-2], task[1].shape[:-1]]
-        if second is not None:
-            leading += [second[0].shape[:-2], second[1].shape[:-1]]
-        if null is not None:
-            leading.append(null.shape[:-1])
-        batch = np.broadcast_shapes(*leading)
-        size = math.prod(batch)
-        n, k = self.n, c.row_limits.shape[-1]
-
-        def flat(x: np.ndarray, tail: int, dtype: type = np.float64) -> np.ndarray:
-            return _flat(x, batch, tail, dtype)
-
-        box = flat(c.lower, 1), flat(c.upper, 1), flat(v_b0, 1), flat(c.v_dec, 1)
-        obstacle = flat(c.rows, 2), flat(c.row_limits, 1), flat(c.inside, 1, np.bool_)
-        command, v_out = np.empty((size, n)), np.empty((size, n))
-        p, fallback, incompatible = np.empty(size), np.empty(size, dtype=bool), np.empty(size, dtype=bool)
-        passive_j, active_j = np.zeros((size, n), dtype=bool), np.empty((size, n), dtype=bool)
-        passive_o, active_o = np.zeros((size, k), dtype=bool), np.empty((size, k), dtype=bool)
-        displaced = self.scheme == "displaced"
-        diagnostics = (command, p, active_j, active_o, fallback, incompatible)
-        if task is None:
-            v_out[:] = flat(v_b, 1)
-            kernels.scale_batch(v_out, *box, *obstacle, displaced, BOX_TOLERANCE, *diagnostics)
-            iterations = 1
-        else:
-            jac, error = task
-            if second is None:
-                j2, x2 = np.zeros((size, 0, n)), np.zeros((size, 0))
-            else:
-                j2, x2 = flat(second[0], 2), flat(second[1], 1)
-            z = np.zeros((size, 0)) if null is None else flat(null, 1)
-            iterations = kernels.operational_batch(
-                flat(jac, 2), flat(error, 1), self.h, self.dt, j2, x2, z, *box, *obstacle,
-                self.damping, self.ex_max, self.law == "passive" and displaced, displaced, BOX_TOLERANCE,
-                command, v_out, p, passive_j, passive_o, active_j, active_o, fallback, incompatible,
-            )  # fmt: skip
-
-        def back(x: np.ndarray) -> np.ndarray:
-            return x.reshape(batch + x.shape[1:]) if batch else x[0]
-
-        return FilterResult(
-            command=back(command),
-            lower=c.lower,
-            upper=c.upper,
-            v_b0=v_b0,
-            v_b=back(v_out),
-            p=back(p),
-            braking=c.braking,
-            triggered=c.triggered,
-            passive_joints=back(passive_j),
-            passive_obstacles=back(passive_o),
-            active_joints=back(active_j),
-            active_obstacles=back(active_o),
-            fallback=back(fallback),
-            incompatible=back(incompatible),
-            iterations=int(iterations),
-        )
-
-    def _displaced_velocity(self, c: Constraints, v_prev: FloatArray, jacobian: FloatArray | None = None) -> FloatArray:
-        if self.scheme == "algorithm1":
-            return np.zeros(c.lower.shape)
-        if self.displaced == "damped_centre" and jacobian is not None:  # operational requests give both
-            if self.backend == "numpy":
-                return damped_centre_velocity(c.lower, c.upper, v_prev, jacobian, self.limits, self.dt, self.damping)
-            batch = np.broadcast_shapes(c.lower.shape[:-1], v_prev.shape[:-1], jacobian.shape[:-2])
-            out = np.empty((math.prod(batch), self.n))
-            kernels.damped_centre_batch(
-                _flat(c.lower, batch, 1), _flat(c.upper, batch, 1), _flat(v_prev, batch, 1),
-                _flat(jacobian, batch, 2), *self._brake_rooms, self.damping**2, SELF_MOTION_DAMPING, out,
-            )  # fmt: skip
-            return out.reshape(batch + (self.n,))
-        choice = "centre" if self.displaced == "damped_centre" else self.displaced  # joint space: no self-motion
-        return displaced_velocity(c.lower, c.upper, c.v_dec, choice)
-
-    @staticmethod
-    def _rooms(c: Constraints, v_b0: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
-        """Every row's room from ``q_b`` (25): box up, box down, obstacle rows ``L_b``."""
-        row_room = c.row_limits - (c.rows @ v_b0[..., None])[..., 0] if c.row_limits.shape[-1] else c.row_limits
-        return c.upper - v_b0, c.lower - v_b0, row_room
-
-    @staticmethod
-    def _row_exceedances(
-        v_b: FloatArray, rooms: tuple[FloatArray, FloatArray, FloatArray], rows: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        ex_box = box_exceedance(v_b, rooms[0], rooms[1])
-        if not rows.shape[-2]:
-            return ex_box, np.zeros(rooms[2].shape)
-        return ex_box, exceedance((rows @ v_b[..., None])[..., 0], rooms[2])
-
-    def _passive_avoidance(
-        self,
-        tasks: list[Task],
-        weights: FloatArray,
-        v_b0: FloatArray,
-        c: Constraints,
-        rooms_b: tuple[FloatArray, FloatArray, FloatArray],
-        null: FloatArray | None = None,
-    ) -> tuple[FloatArray, np.ndarray, np.ndarray, int, tuple[FloatArray, FloatArray]]:
-        r"""Passive avoidance ([9] of the paper): freeze the rows that exceed ``ex_max``.
-
-        A passive box row freezes its joint at ``q_b`` (weight 0, so exactly no
-        share); passive obstacle rows form a top-priority level ``J_p·v_b = 0``.
-        Each iteration adds the row of largest exceedance, until none exceeds
-        ``ex_max`` or every row is passive. Returns the solution, the passive
-        sets, the iteration count (the most any batch element needed) and the
-        exceedances of the solution's rows. In a batch, each iteration solves
-        only the elements whose passive set grew. ``null`` is a joint velocity
-        for the null space of every level (``null_velocity`` from ``q_b``).
-        """
-        # First solve on the batch as it is: most calls end here, with no row above ex_max.
-        v_first = prioritized_ivk(tasks, weights, self.damping, null)
-        ex_first = self._row_exceedances(v_first, rooms_b, c.rows)
-        if not (ex_first[0] > self.ex_max).any() and not (ex_first[1] > self.ex_max).any():
-            none = np.zeros(v_first.shape, dtype=bool), np.zeros(c.row_limits.shape, dtype=bool)
-            return v_first, none[0], none[1], 1, ex_first
-
-        batch, n, m = v_b0.shape[:-1], self.n, c.row_limits.shape[-1]
-        size = int(np.prod(batch, dtype=int))
-
-        def flat(x: np.ndarray, tail: int) -> np.ndarray:
-            return np.broadcast_to(x, batch + x.shape[x.ndim - tail :]).reshape((size,) + x.shape[x.ndim - tail :])
-
-        rooms = tuple(flat(r, 1) for r in rooms_b)
-        rows, w_all = flat(c.rows, 2), flat(weights, 1)
-        flat_tasks = [(flat(jac, 2), flat(xdot, 1)) for jac, xdot in tasks]
-        flat_null = None if null is None else flat(null, 1)
-        v_b = flat(v_first, 1).copy()
-        ex_box, ex_obs = flat(ex_first[0], 1).copy(), flat(ex_first[1], 1).copy()
-        passive_j = np.zeros((size, n), dtype=bool)
-        passive_o = np.zeros((size, m), dtype=bool)
-        active = np.arange(size)
-        iterations = 1
-        while iterations <= n + m:
-            ex = np.concatenate(
-                [np.where(passive_j[active], 0.0, ex_box[active]), np.where(passive_o[active], 0.0, ex_obs[active])],
-                axis=-1,
-            )
-            grow = ex.max(axis=-1) > self.ex_max
-            if not grow.any():
-                break
-            active, worst = active[grow], ex[grow].argmax(axis=-1)
-            joint, obstacle = worst < n, worst >= n
-            passive_j[active[joint], worst[joint]] = True
-            passive_o[active[obstacle], worst[obstacle] - n] = True
-            iterations += 1
-            level: list[Task] = []
-            if passive_o[active].any():
-                level.append((rows[active] * passive_o[active][..., None], np.zeros((active.size, m))))
-            sub_tasks = [(jac[active], xdot[active]) for jac, xdot in flat_tasks]
-            w = np.where(passive_j[active], 0.0, w_all[active])
-            solved = prioritized_ivk(
-                level + sub_tasks, w, self.damping, None if flat_null is None else flat_null[active]
-            )
-            v_b[active] = solved
-            ex_box[active], ex_obs[active] = self._row_exceedances(
-                solved, tuple(r[active] for r in rooms), rows[active]
-            )
-
-        def back(x: np.ndarray) -> np.ndarray:
-            return x.reshape(batch + x.shape[1:])
-
-        return back(v_b), back(passive_j), back(passive_o), iterations, (back(ex_box), back(ex_obs))
-
-    def _finish(
-        self,
-        c: Constraints,
-        v_b0: FloatArray,
-        v_b: FloatArray,
-        passive_j: np.ndarray,
-        passive_o: np.ndarray,
-        iterations: int,
-        exceedances: tuple[FloatArray, FloatArray] | None = None,
-        rooms: tuple[FloatArray, FloatArray, FloatArray] | None = None,
-    ) -> FilterResult:
-        has_rows = bool(c.row_limits.shape[-1])
-        rooms = self._rooms(c, v_b0) if rooms is None else rooms
-        ex_box, ex_obs = exceedances if exceedances is not None else self._row_exceedances(v_b, rooms, c.rows)
-        p = scale_factor(ex_box, ex_obs)  # (26)
-        command = displaced_command(v_b0, p, v_b)  # (19)
-        tol = BOX_TOLERANCE
-        upper, lower = c.upper + tol, c.lower - tol
-        if self.scheme == "displaced":
-            fallback = (c.lower > upper).any(axis=-1)  # an empty box
-            if has_rows:
-                fallback |= (rooms[2] < -tol).any(axis=-1)  # an obstacle row already violated at q_b
-            if fallback.any():
-                command = np.where(fallback[..., None], c.v_dec, command)
-        else:
-            fallback = np.zeros(p.shape, dtype=bool)
-        incompatible = ((command > upper) | (command < lower)).any(axis=-1)
-        active_j = (command >= c.upper - tol) | (command <= c.lower + tol)
-        if has_rows:
-            row_velocity = (c.rows @ command[..., None])[..., 0]
-            # a link already inside its obstacle breaks (5) whatever the command: reported as well
-            incompatible |= (row_velocity > c.row_limits + tol).any(axis=-1) | c.inside.any(axis=-1)
-            active_o = row_velocity >= c.row_limits - tol
-        else:
-            active_o = c.inside
-        return FilterResult(
-            command=command,
-            lower=c.lower,
-            upper=c.upper,
-            v_b0=v_b0,
-            v_b=v_b,
-            p=p,
-            braking=c.braking,
-            triggered=c.triggered,
-            passive_joints=passive_j,
-            passive_obstacles=passive_o,
-            active_joints=active_j,
-            active_obstacles=active_o,
-            fallback=fallback,
-            incompatible=incompatible,
-            iterations=iterations,
-        )
+        q: FloatArray,
+        jacobian: FloatArray | None,
+        target: FloatArray | None,
+        obstacles: Obstacles | None,
+        secondary: Task | None = None,
+        null_velocity: FloatArray | None = None,
+    ) -> tuple[int, ...]:
+        """The batch shape every input broadcasts to."""
+        batch = q.shape[:-1]
+        shapes = []
+        if jacobian is not None:
+            shapes += [jacobian.shape[:-2], target.shape[:-1]]
+        if obstacles is not None and obstacles.distance.shape[-1]:
+            shapes += [obstacles.distance.shape[:-1], obstacles.normal.shape[:-2], obstacles.jacobian.shape[:-3]]
+        if secondary is not None:
+            shapes += [np.shape(secondary[0])[:-2], np.shape(secondary[1])[:-1]]
+        if null_velocity is not None:
+            shapes.append(np.shape(null_velocity)[:-1])
+        for shape in shapes:
+            if shape != batch:
+                return np.broadcast_shapes(batch, *shapes)
+        return batch
 
     def _check_state(self, q: FloatArray, v_prev: FloatArray) -> None:
         if q.shape[-1:] != (self.n,) or v_prev.shape != q.shape:
@@ -587,14 +738,41 @@ class RccFilter:
             )
 
 
-def saturated_velocity(error: FloatArray, h: float, dt: float) -> FloatArray:
-    r"""Task velocity (22) **[corrected]** [m/s]: ``ẋ = e/‖e‖·min(h, ‖e‖/dt)`` for a task error ``e`` [m], (..., m).
-
-    The velocity that closes the error in one period, saturated at ``h``.
-    """
-    norm = np.linalg.norm(error, axis=-1, keepdims=True)
-    speed = np.minimum(h, norm / dt)
-    return np.divide(error * speed, norm, out=np.zeros_like(error), where=norm > 0.0)
+def _result(
+    batch: tuple[int, ...],
+    reals: np.ndarray,
+    joint_flags: np.ndarray,
+    pair_flags: np.ndarray,
+    state_flags: np.ndarray,
+    p: np.ndarray,
+    iterations: int,
+) -> FilterResult:
+    """The :class:`FilterResult` of the flat outputs: views, shaped like the batch (one state: its own shapes)."""
+    if batch:
+        n, k = reals.shape[-1], pair_flags.shape[-1]
+        reals = reals.reshape((7,) + batch + (n,))
+        joint_flags = joint_flags.reshape((3,) + batch + (n,))
+        pair_flags = pair_flags.reshape((4,) + batch + (k,))
+        state_flags, p = state_flags.reshape((2,) + batch), p.reshape(batch)
+    else:
+        reals, joint_flags, pair_flags, state_flags, p = (
+            reals[:, 0],
+            joint_flags[:, 0],
+            pair_flags[:, 0],
+            state_flags[:, 0],
+            p[0],
+        )
+    lower, upper, _, v_b0, _, command, v_b = reals
+    braking, passive_j, active_j = joint_flags
+    triggered, _, passive_o, active_o = pair_flags
+    fallback, incompatible = state_flags
+    result = object.__new__(FilterResult)  # the generated __init__ of a frozen dataclass costs µs per call
+    result.__dict__.update(
+        command=command, lower=lower, upper=upper, v_b0=v_b0, v_b=v_b, p=p, braking=braking, triggered=triggered,
+        passive_joints=passive_j, passive_obstacles=passive_o, active_joints=active_j, active_obstacles=active_o,
+        fallback=fallback, incompatible=incompatible, iterations=int(iterations),
+    )  # fmt: skip
+    return result
 
 
 def _check_choice(name: str, value: object, allowed: tuple[str, ...]) -> None:

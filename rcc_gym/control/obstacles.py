@@ -17,6 +17,11 @@ Two stop tests decide when a pair's joints must brake (17):
   point of the pair's segment can travel during this step and a full brake
   that follows it (:func:`stop_travel_bound`). It makes the absence of
   collision provable; the argument is in ``docs/stop_bound.md``.
+
+Each equation is one compiled function of one state (``*_of``, ``*_into``);
+the public functions broadcast it over leading batch dimensions. The paper's
+stop distance (15) calls back into the kinematics (``positions_at``) and is
+plain NumPy.
 """
 
 from __future__ import annotations
@@ -25,8 +30,10 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Literal
 
+import numba as nb
 import numpy as np
 
+from rcc_gym.control._jit import JIT, UFUNC
 from rcc_gym.control.limits import FloatArray, JointLimits
 
 StopTest = Literal["paper", "bound"]
@@ -63,6 +70,135 @@ class Obstacles:
         return int(self.distance.shape[-1])
 
 
+# -- one state, compiled ----------------------------------------------------------------------------
+
+
+@nb.njit(**JIT)
+def obstacle_rows_into(
+    normal: np.ndarray, jacobian: np.ndarray, distance: np.ndarray, dt: float, rows: np.ndarray, limits: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    r"""Rows (5) of one state: ``rows = nᵀ·J_p(A)`` (m, n) [m/rad] and ``limits = max(d, 0)/dt`` (m,) [m/s]."""
+    for g in range(distance.size):
+        for j in range(rows.shape[1]):
+            s = 0.0
+            for c in range(normal.shape[1]):
+                s += normal[g, c] * jacobian[g, c, j]
+            rows[g, j] = s
+        limits[g] = max(distance[g], 0.0) / dt
+
+
+@nb.njit(**JIT)
+def braking_displacement_of(v: float, a_min: float, a_max: float, dt: float) -> float:  # pragma: no cover
+    r"""Joint displacement [rad] of a full brake from ``v`` [rad/s] (see :func:`braking_displacement`)."""
+    decel = -a_min if v > 0.0 else a_max
+    speed = abs(v)
+    steps = np.floor(speed / (decel * dt))
+    travel = dt * (steps * speed - decel * dt * steps * (steps + 1.0) / 2.0)
+    sign = 1.0 if v > 0.0 else (-1.0 if v < 0.0 else 0.0)
+    return sign * max(travel, 0.0)
+
+
+@nb.njit(**JIT)
+def stop_travel_bound_into(
+    reach: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    a_min: np.ndarray,
+    a_max: np.ndarray,
+    dt: float,
+    theta: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""``δ⁺`` (m,) [m] of one state (see :func:`stop_travel_bound`); ``theta`` (n,) is scratch."""
+    for j in range(lower.size):
+        hi = abs(upper[j]) * dt + abs(braking_displacement_of(upper[j], a_min[j], a_max[j], dt))
+        lo = abs(lower[j]) * dt + abs(braking_displacement_of(lower[j], a_min[j], a_max[j], dt))
+        theta[j] = max(hi, lo)
+    for g in range(out.size):
+        s = 0.0
+        for j in range(lower.size):
+            s += reach[g, j] * theta[j]
+        out[g] = s
+
+
+@nb.njit(**JIT)
+def stop_test_fires(distance: float, travel: float, envelope: float) -> bool:  # pragma: no cover - compiled
+    r"""The stop test (16): ``d - d_stop < e``, for a pair not already inside its obstacle (``d >= 0``).
+
+    A pair inside its obstacle does not brake: its row (5) keeps it from going
+    deeper, and braking would hold the arm in the obstacle (joints at rest
+    stay at rest).
+    """
+    return distance - travel < envelope and distance >= 0.0
+
+
+@nb.njit(**JIT)
+def braking_joints_into(
+    triggered: np.ndarray, coupling: np.ndarray, threshold: float, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    r"""Joints that must brake (17), (n,): those that move a pair whose test (16) fired.
+
+    Joint j moves pair g when ``|coupling[g, j]| > threshold``: the row ``J_A``
+    (paper test, threshold 1e-9) or the ``reach`` (bound test, threshold 0).
+    """
+    for j in range(out.size):
+        hit = False
+        for g in range(triggered.size):
+            hit |= triggered[g] and abs(coupling[g, j]) > threshold
+        out[j] = hit
+
+
+@nb.njit(**JIT)
+def brake_interval(
+    lower: float, upper: float, braking: bool, v_prev: float, v_dec: float, pin: bool
+) -> tuple[float, float]:  # pragma: no cover - compiled
+    r"""One joint's interval after the braking (17) (see :func:`brake_bounds`)."""
+    if not braking:
+        return lower, upper
+    if pin:
+        return v_dec, v_dec
+    if v_prev >= 0.0:
+        upper = min(upper, v_dec)
+    if v_prev <= 0.0:
+        lower = max(lower, v_dec)
+    return lower, upper
+
+
+# -- broadcasting wrappers ---------------------------------------------------------------------------
+
+
+@nb.guvectorize(
+    ["void(float64[:, :], float64[:, :, :], float64[:], float64, float64[:, :], float64[:])"],
+    "(m,c),(m,c,n),(m),()->(m,n),(m)",
+    **UFUNC,
+)
+def _rows(normal, jacobian, distance, dt, rows, limits):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    obstacle_rows_into(normal, jacobian, distance, dt, rows, limits)
+
+
+@nb.vectorize(["float64(float64, float64, float64, float64)"], **UFUNC)
+def _braking_displacement(v, a_min, a_max, dt):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    return braking_displacement_of(v, a_min, a_max, dt)
+
+
+@nb.guvectorize(
+    ["void(float64[:, :], float64[:], float64[:], float64[:], float64[:], float64, float64[:])"],
+    "(m,n),(n),(n),(n),(n),()->(m)",
+    **UFUNC,
+)
+def _travel(reach, lower, upper, a_min, a_max, dt, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    stop_travel_bound_into(reach, lower, upper, a_min, a_max, dt, np.empty(lower.size), out)
+
+
+@nb.guvectorize(
+    ["void(float64, float64, boolean, float64, float64, boolean, float64[:], float64[:])"],
+    "(),(),(),(),(),()->(),()",
+    **UFUNC,
+)
+def _brake(lower, upper, braking, v_prev, v_dec, pin, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
+    lo[0], hi[0] = brake_interval(lower, upper, braking, v_prev, v_dec, pin)
+
+
 def obstacle_rows(obstacles: Obstacles, dt: float) -> tuple[FloatArray, FloatArray]:
     r"""Rows of the obstacle constraint (5): ``J_A·v <= d/dt``.
 
@@ -72,8 +208,7 @@ def obstacle_rows(obstacles: Obstacles, dt: float) -> tuple[FloatArray, FloatArr
     ``J_A·v <= 0``: it may not go deeper but may back out, where ``d/dt`` would
     ask it to leave within one period, which no admissible command can do.
     """
-    rows = np.einsum("...mk,...mkn->...mn", obstacles.normal, obstacles.jacobian)
-    return rows, np.maximum(obstacles.distance, 0.0) / dt
+    return _rows(obstacles.normal, obstacles.jacobian, obstacles.distance, dt)
 
 
 def braking_displacement(v: FloatArray, limits: JointLimits, dt: float) -> FloatArray:
@@ -85,11 +220,7 @@ def braking_displacement(v: FloatArray, limits: JointLimits, dt: float) -> Float
     so the displacement is ``dt·(N·v - A·dt·N(N+1)/2)``; mirrored for ``v < 0``.
     ``q_stop = q + braking_displacement(v_prev)``. Shape (..., n).
     """
-    decel = np.where(v > 0.0, -limits.a_min, limits.a_max)
-    speed = np.abs(v)
-    steps = np.floor(speed / (decel * dt))
-    travel = dt * (steps * speed - decel * dt * steps * (steps + 1.0) / 2.0)
-    return np.sign(v) * np.maximum(travel, 0.0)
+    return _braking_displacement(v, limits.a_min, limits.a_max, dt)
 
 
 def paper_stop_distance(
@@ -119,18 +250,7 @@ def stop_travel_bound(
 
     Shapes: ``reach (m, n)``, box ``(..., n)``, result ``(..., m)``.
     """
-    ends = np.stack([upper, lower])  # both ends of the box in one pass
-    travel = np.abs(ends) * dt + np.abs(braking_displacement(ends, limits, dt))
-    theta = np.maximum(travel[0], travel[1])
-    return np.einsum("mn,...n->...m", reach, theta)
-
-
-def braking_joints(triggered: np.ndarray, moves_pair: np.ndarray) -> np.ndarray:
-    r"""Joints that must brake (17): those that move a pair whose test (16) fired.
-
-    ``triggered`` (..., m) bool, ``moves_pair`` (..., m, n) bool. Returns (..., n).
-    """
-    return (triggered[..., :, None] & moves_pair).any(axis=-2)
+    return _travel(reach, lower, upper, limits.a_min, limits.a_max, dt)
 
 
 def brake_bounds(
@@ -149,8 +269,4 @@ def brake_bounds(
     braking joint gets exactly ``v_dec``: its motion is then the monotone brake
     that the travel bound covers. Shapes (..., n).
     """
-    if pin:
-        return np.where(braking, v_dec, lower), np.where(braking, v_dec, upper)
-    upper = np.where(braking & (v_prev >= 0.0), np.minimum(upper, v_dec), upper)
-    lower = np.where(braking & (v_prev <= 0.0), np.maximum(lower, v_dec), lower)
-    return lower, upper
+    return _brake(lower, upper, braking, v_prev, v_dec, pin)

@@ -16,6 +16,7 @@ from rcc_gym.control import RccFilter
 from rcc_gym.control.displaced import SELF_MOTION_DAMPING, damped_centre_velocity
 from rcc_gym.control.ivk import normalised_weights, weighted_solve
 from rcc_gym.envs import make_env
+from tests.control.test_oracle import oracle_damped_centre
 
 DT = 0.01
 
@@ -101,8 +102,6 @@ def test_a_pinned_joint_neither_sets_the_damping_nor_drags_the_others() -> None:
     Without the exclusion, the pinned joint's 2 rad/s counts as self-motion: it cuts κ about in half
     and shifts the free joints off their null space (the shift differs by ~0.05 rad/s).
     """
-    from rcc_gym.control import kernels
-
     rng = np.random.default_rng(3)
     n, m = 7, 3
     jac = rng.normal(size=(m, n))
@@ -115,12 +114,9 @@ def test_a_pinned_joint_neither_sets_the_damping_nor_drags_the_others() -> None:
     expected = damped_centre_velocity(lower[free], upper[free], v_prev[free], jac[:, free], _sub(lim, free), DT, 1e-3)
     got = damped_centre_velocity(lower, upper, v_prev, jac, lim, DT, 1e-3)
     np.testing.assert_allclose(got[free], expected, atol=1e-9)
-    out = np.empty((1, n))
-    kernels.damped_centre_batch(
-        lower[None], upper[None], v_prev[None], jac[None], -lim.a_min * DT, lim.a_max * DT, 1e-6,
-        SELF_MOTION_DAMPING, out,
-    )  # fmt: skip
-    np.testing.assert_allclose(out[0], got, atol=1e-9)
+    np.testing.assert_allclose(
+        got, oracle_damped_centre(lower, upper, v_prev, jac, lim, DT, 1e-3), rtol=1e-9, atol=1e-12
+    )
 
 
 def _sub(lim, joints):  # noqa: ANN001, ANN202 - the limits of some joints only

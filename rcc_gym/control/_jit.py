@@ -1,0 +1,45 @@
+r"""What every compiled piece of :mod:`rcc_gym.control` shares: numba's options and two small products.
+
+Each equation of the law is one ``numba.njit`` function of one state, in the
+module of the paper's section it belongs to; the public functions broadcast
+it over leading batch dimensions (as a NumPy ufunc or generalised ufunc, or a
+compiled loop), and :class:`~rcc_gym.control.RccFilter` calls it from one
+compiled loop over the batch. ``cache=True`` keeps the machine code next to
+the sources (compiled once after an install); no ``fastmath``: the
+exceedances use ``inf`` and exact comparisons.
+"""
+
+from __future__ import annotations
+
+import numba as nb
+import numpy as np
+
+JIT = {"cache": True, "nogil": True}
+"""Options of every ``njit`` of the package."""
+
+UFUNC = {"cache": True}
+"""Options of every ``vectorize``/``guvectorize`` of the package."""
+
+
+@nb.njit(**JIT)
+def matvec(a: np.ndarray, x: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``a @ x`` for small matrices, without BLAS (numba's ``@`` needs SciPy's)."""
+    out = np.zeros(a.shape[0])
+    for i in range(a.shape[0]):
+        s = 0.0
+        for j in range(a.shape[1]):
+            s += a[i, j] * x[j]
+        out[i] = s
+    return out
+
+
+@nb.njit(**JIT)
+def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - compiled
+    """``a @ b`` for small matrices, without BLAS."""
+    out = np.zeros((a.shape[0], b.shape[1]))
+    for i in range(a.shape[0]):
+        for p in range(a.shape[1]):
+            aip = a[i, p]
+            for j in range(b.shape[1]):
+                out[i, j] += aip * b[p, j]
+    return out
