@@ -1,4 +1,8 @@
-"""rcc_gym: Gymnasium arm-reaching environments with a constraint-compliant safety filter."""
+"""rcc_gym: Gymnasium arm-reaching environments with a constraint-compliant safety filter.
+
+``import rcc_gym`` registers the env ids (``RCC-3R-Reach-v0``, ...); the
+control law, :mod:`rcc_gym.control`, needs NumPy (and numba) only.
+"""
 
 import os as _os
 import sys as _sys
@@ -27,6 +31,8 @@ __all__ = [
     "__version__",
 ]
 
-from rcc_gym.envs.registration import register_envs as _register_envs
+from rcc_gym.env_ids import register_when_gymnasium_loads as _register
 
-_register_envs()
+# The env ids reach Gymnasium's registry without importing it here: `import rcc_gym.control`
+# stays free of Gymnasium and MuJoCo (see rcc_gym/env_ids.py).
+_register()

@@ -78,7 +78,7 @@ def test_defaults_quoted_in_the_readme_match_the_code():
 def test_training_recipe_quoted_in_the_readme_is_the_file():
     """The PPO recipe docs/rl.md describes is the one `python -m train` reads."""
     pytest.importorskip("stable_baselines3")
-    from train.hyperparams import load_hyperparams
+    from rcc_gym.train.hyperparams import load_hyperparams
 
     recipe = _flat(RL.split("## The recipe", 1)[1].split("\n## ", 1)[0])
     assert "6 M steps, 64 envs in one batched env" in recipe and "[256, 256], γ = 0.99" in recipe

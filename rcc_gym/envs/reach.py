@@ -78,8 +78,7 @@ Version history
 
 from __future__ import annotations
 
-import numbers
-from typing import Any, Literal
+from typing import Any
 
 import gymnasium as gym
 import mujoco
@@ -87,152 +86,161 @@ import numpy as np
 from gymnasium import spaces
 
 from rcc_gym.control import JointLimits, Obstacles
-from rcc_gym.control.ivk import weighted_solve
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
-from rcc_gym.robots.kinematics import ArmKinematics
+from rcc_gym.envs.arm_batch import (
+    ACTION_TYPES,
+    COST_KINDS,
+    OBS_BOUNDS,
+    RAW_DAMPING,
+    VIOLATION_TOLERANCE,
+    ActionType,
+    ArmBatch,
+    outside,
+    raw_operational_command,
+)
+from rcc_gym.errors import InvalidActionError, InvalidConfigError
 from rcc_gym.robots.specs import RobotSpec
 
-ActionType = Literal["operational", "joint_velocity", "hybrid"]
-ACTION_TYPES: tuple[ActionType, ...] = ("operational", "joint_velocity", "hybrid")
+__all__ = [
+    "ACTION_TYPES",
+    "COST_KINDS",
+    "OBS_BOUNDS",
+    "RAW_DAMPING",
+    "VIOLATION_TOLERANCE",
+    "ActionType",
+    "ArmReachEnv",
+    "outside",
+    "raw_operational_command",
+]
 
-VIOLATION_TOLERANCE = {"position": 1e-9, "velocity": 1e-9, "acceleration": 1e-6, "collision": 0.0}
-"""Slack before a step counts as a violation: [rad], [rad/s], [rad/s²], [m].
-
-It absorbs floating-point rounding of the integration and of the filter's
-bounds (a few ulps; the acceleration is a difference divided by ``dt``).
-"""
-
-OBS_BOUNDS = (4 * np.pi, 100.0, 10.0)
-"""Observation bounds: joint positions [rad], joint velocities [rad/s], positions [m].
-
-Far beyond anything a compliant arm reaches; only the raw arm, driven through a
-singularity, can exceed them, and its observation is then clipped to them.
-"""
-
-COST_KINDS = ("position", "velocity", "acceleration", "collision")
-RAW_DAMPING = 1e-3
+_SETTINGS = (
+    "robot",
+    "action_type",
+    "dt",
+    "ee_speed",
+    "distance_weight",
+    "success_bonus",
+    "joint_shaping",
+    "success_radius",
+    "start_margin",
+    "clearance",
+    "terminate_on_collision",
+)
+_COST_KEYS = tuple(f"cost_{kind}" for kind in COST_KINDS)
+_TOTAL_KEYS = tuple(f"episode_cost_{kind}" for kind in COST_KINDS)
 
 
 class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     """Reach a target with the end effector of a kinematic arm (see the module docstring).
 
+    A batch of one (:class:`~rcc_gym.envs.arm_batch.ArmBatch`, ``self.batch``)
+    behind the ``gym.Env`` API: the state, the costs, the reward and the
+    observation are the batch's row 0.
+
     Args:
         robot: the arm (:mod:`rcc_gym.robots.specs`).
-        action_type: ``"operational"``, ``"joint_velocity"`` or ``"hybrid"``.
-        dt: control period [s].
-        ee_speed: end-effector speed [m/s] of a unit operational action; the robot's by default.
-        distance_weight: reward weight of the distance to the target [1/m].
-        success_bonus: reward added on every step that ends within ``success_radius``.
-        joint_shaping: reward weight [1/rad] of the progress toward the target's configuration (above).
-        success_radius: distance [m] below which ``is_success`` is true.
-        start_margin: fraction of each joint range kept free at reset, in [0, 0.5).
-        clearance: distance [m] from obstacles of the start and target configurations.
-        terminate_on_collision: end the episode when a link penetrates an obstacle.
         render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
         width, height: size of rendered frames [px].
+        task: the task's settings, keyword arguments of
+            :class:`~rcc_gym.envs.arm_batch.ArmBatch` (their defaults are
+            written there): ``action_type`` (``"operational"``,
+            ``"joint_velocity"``, ``"hybrid"``), ``dt`` [s], ``ee_speed``
+            [m/s], ``distance_weight`` [1/m], ``success_bonus``,
+            ``joint_shaping`` [1/rad], ``success_radius`` [m],
+            ``start_margin``, ``clearance`` [m], ``terminate_on_collision``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
+    robot: RobotSpec
+    action_type: ActionType
+    dt: float
+    ee_speed: float
+    distance_weight: float
+    success_bonus: float
+    joint_shaping: float
+    success_radius: float
+    start_margin: float
+    clearance: float
+    terminate_on_collision: bool
 
     def __init__(
         self,
         robot: RobotSpec,
-        action_type: ActionType = "operational",
-        dt: float = 0.01,
-        ee_speed: float | None = None,
-        distance_weight: float = 1.0,
-        success_bonus: float = 0.0,
-        joint_shaping: float = 0.0,
-        success_radius: float = 0.02,
-        start_margin: float = 0.1,
-        clearance: float = 0.05,
-        terminate_on_collision: bool = False,
+        *,
         render_mode: str | None = None,
         width: int = 480,
         height: int = 480,
+        **task: Any,
     ) -> None:
-        if action_type not in ACTION_TYPES:
-            raise InvalidConfigError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
-        if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and np.isfinite(dt) and 0.0 < dt <= 1.0):
-            raise InvalidConfigError(f"dt must be a number in (0, 1] s, got {dt!r}")
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise InvalidConfigError(f"render_mode must be one of {self.metadata['render_modes']}, got {render_mode!r}")
-        if not 0.0 <= start_margin < 0.5:
-            raise InvalidConfigError(f"start_margin must be in [0, 0.5), got {start_margin!r}")
-        self.robot = robot
-        self.action_type: ActionType = action_type
-        self.dt = float(dt)
-        self.ee_speed = float(robot.ee_speed if ee_speed is None else ee_speed)
-        if not self.ee_speed > 0.0:
-            raise InvalidConfigError(f"ee_speed must be > 0 m/s, got {ee_speed!r}")
-        self.distance_weight = float(distance_weight)
-        self.success_bonus = float(success_bonus)
-        if not np.isfinite(self.success_bonus):
-            raise InvalidConfigError(f"success_bonus must be a finite number, got {success_bonus!r}")
-        self.joint_shaping = float(joint_shaping)
-        if not np.isfinite(self.joint_shaping):
-            raise InvalidConfigError(f"joint_shaping must be a finite number, got {joint_shaping!r}")
-        self.success_radius = float(success_radius)
-        self.start_margin = float(start_margin)
-        self.clearance = float(clearance)
-        self.terminate_on_collision = bool(terminate_on_collision)
+        try:
+            self.batch = ArmBatch(robot, 1, **task)
+        except TypeError as exc:  # an unknown argument
+            raise InvalidConfigError(f"env argument: {exc}") from exc
+        b = self.batch
+        for name in _SETTINGS:  # the task's settings, validated once by the batch
+            setattr(self, name, getattr(b, name))
+        self.model, self.kinematics = b.model, b.kinematics
+        self.data = b.batch_kinematics.data  # holds the state's kinematics (row 0 is the only row)
+        self.limits: JointLimits = b.limits
+        self.n, self.m = b.n, b.m
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-
-        try:
-            self.model = mujoco.MjModel.from_xml_path(robot.model_path)
-        except (ValueError, OSError) as exc:
-            raise InvalidConfigError(f"model_path: cannot load {robot.model_path!r}: {exc}") from exc
-        self.data = mujoco.MjData(self.model)
-        self._sample_data = mujoco.MjData(self.model)  # scratch for start/target sampling
-        self.kinematics = ArmKinematics(self.model, robot.ee_site, robot.task_axes, robot.obstacle_geoms)
-        self.limits: JointLimits = self.kinematics.joint_limits(robot.velocity_limits, robot.acceleration_limits)
-        self.n = self.limits.n
-        self.m = len(robot.task_axes)
         self._target_mocap = self.model.body("target").mocapid[0] if _has_body(self.model, "target") else -1
-
-        act_dim = {"operational": self.m, "joint_velocity": self.n, "hybrid": self.m + self.n}[action_type]
-        self.action_space = spaces.Box(-1.0, 1.0, (act_dim,), np.float32)
-        bound = np.concatenate(
-            [np.full(self.n, OBS_BOUNDS[0]), np.full(self.n, OBS_BOUNDS[1]), np.full(3 * self.m, OBS_BOUNDS[2])]
-        ).astype(np.float32)
-        self.observation_space = spaces.Box(-bound, bound, dtype=np.float32)
-
-        self.q = np.zeros(self.n)
-        self.v = np.zeros(self.n)
-        self.target = np.zeros(self.m)
-        self.target_configuration: FloatArray | None = None
-        """Joint positions [rad] whose end effector is the target, when ``reset`` drew it; else ``None``."""
-        self._totals = dict.fromkeys(COST_KINDS, 0.0)
+        self.action_space = spaces.Box(-1.0, 1.0, (b.action_dim,), np.float32)
+        self.observation_space = spaces.Box(-b.obs_bound, b.obs_bound, dtype=np.float32)
+        self._action_shape = (b.action_dim,)
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
-        self.kinematics.update(self.data, self.q)
-        self._pairs_at_q: tuple[FloatArray, FloatArray] | None = None  # (distances, fromto) at q
+
+    # -- the state: row 0 of the batch ----------------------------------------------------
+
+    @property
+    def q(self) -> FloatArray:
+        """Joint positions [rad], (n,) (a copy)."""
+        return self.batch.q[0].copy()
+
+    @property
+    def v(self) -> FloatArray:
+        """The current joint velocity, i.e. the last command [rad/s], (n,) (a copy)."""
+        return self.batch.v[0].copy()
+
+    @property
+    def target(self) -> FloatArray:
+        """Target position [m] in task coordinates, (m,) (a copy)."""
+        return self.batch.target[0].copy()
+
+    @property
+    def target_configuration(self) -> FloatArray | None:
+        """Joint positions [rad] whose end effector is the target, when ``reset`` drew it; else ``None``."""
+        qt = self.batch.target_configuration[0]
+        return None if np.isnan(qt[0]) else qt.copy()
+
+    @property
+    def ee_position(self) -> FloatArray:
+        """End-effector task coordinates [m] (a copy)."""
+        return self.batch.ee_position[0].copy()
 
     # -- the Gymnasium API ------------------------------------------------------------
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict]:
         super().reset(seed=seed)
         options = options or {}
-        q = (
-            self._check_vector("options['q']", options["q"], self.n)
-            if "q" in options
-            else self.free_configuration(self.np_random)
-        )
+        b = self.batch
+        q = b.check_vector("options['q']", options["q"], (self.n,)) if "q" in options else None
+        if q is None:
+            q = b.free_configuration(self.np_random)
         if "target" in options:
-            target = self._check_vector("options['target']", options["target"], self.m)
-            self.target_configuration = None
+            target = b.check_vector("options['target']", options["target"], (self.m,))
+            target_configuration = np.full(self.n, np.nan)
         else:
-            self.target_configuration = self.free_configuration(self.np_random)
-            target = self.kinematics.forward(self.target_configuration)
-        self.q, self.v, self.target = q.copy(), np.zeros(self.n), target.copy()
-        self._totals = dict.fromkeys(COST_KINDS, 0.0)
-        self.kinematics.update(self.data, self.q)
-        self._pairs_at_q = None
+            target_configuration = b.free_configuration(self.np_random)
+            target = b.forward_one(target_configuration)
+        b.set_rows(np.zeros(1, dtype=int), q, target, target_configuration)
         self._show_target()
-        return self._observation(), self._info(dict.fromkeys(COST_KINDS, 0.0))
+        return self._observation(), self._info(np.zeros(len(COST_KINDS)))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Execute the raw (unfiltered) command of ``action``."""
@@ -241,36 +249,15 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def execute(self, v: FloatArray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Execute the joint-velocity command ``v`` [rad/s] for one period and account for it."""
         v = np.array(v, dtype=np.float64)
-        if v.shape != (self.n,) or not np.all(np.isfinite(v)):
+        if v.shape != (self.n,) or not np.isfinite(v).all():
             raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}")
-        lim, tol = self.limits, VIOLATION_TOLERANCE
-        acc = (v - self.v) / self.dt
-        q_next = self.q + v * self.dt
-        self.kinematics.update(self.data, q_next)
-        fromto = np.empty((len(self.kinematics.pairs), 6))
-        distances = self.kinematics.distances(self.data, fromto) if len(fromto) else np.zeros(0)
-        self._pairs_at_q = (distances, fromto)  # reused by obstacle_pairs() until the state changes
-        costs = {
-            "position": float(outside(q_next, lim.q_min, lim.q_max, tol["position"])),
-            "velocity": float(outside(v, lim.v_min, lim.v_max, tol["velocity"])),
-            "acceleration": float(outside(acc, lim.a_min, lim.a_max, tol["acceleration"])),
-            "collision": float(bool(np.any(distances < -tol["collision"]))),
-        }
-        shaping = 0.0
-        if self.joint_shaping and self.target_configuration is not None:
-            before = np.linalg.norm(self.q - self.target_configuration)
-            shaping = self.joint_shaping * (before - np.linalg.norm(q_next - self.target_configuration))
-        self.q, self.v = q_next, v
-        for kind, c in costs.items():
-            self._totals[kind] += c
-        info = self._info(costs)
-        if distances.size:
-            info["min_obstacle_distance"] = float(distances.min())
-        reward = -self.distance_weight * info["distance"] + self.success_bonus * info["is_success"] + shaping
-        terminated = self.terminate_on_collision and costs["collision"] > 0.0
+        costs, reward, terminated = self.batch.execute(v[None])
+        info = self._info(costs[0])
+        if self.batch.num_pairs:
+            info["min_obstacle_distance"] = float(self.batch.batch_kinematics.distance[0].min())
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward), bool(terminated), False, info
+        return self._observation(), float(reward[0]), bool(terminated[0]), False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -306,136 +293,77 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def check_action(self, action: Any) -> np.ndarray:
         """Validated copy of ``action`` (float64, clipped to [-1, 1]); raises InvalidActionError."""
-        arr = np.asarray(action)
-        expected = self.action_space.shape
-        if arr.dtype.kind not in "fiu":
-            raise InvalidActionError(f"action must be a real-valued array, got dtype {arr.dtype}")
-        if arr.shape != expected:
-            raise InvalidActionError(f"action must have shape {expected} ({self.action_type}), got {arr.shape}")
-        arr = arr.astype(np.float64)  # a copy: the caller's array is never edited
-        if not np.all(np.isfinite(arr)):
-            raise InvalidActionError(f"action must be finite, got {arr}")
-        return np.clip(arr, -1.0, 1.0, out=arr)
+        return self.batch.check_actions(action, self._action_shape)
 
     def joint_velocity_request(self, action: np.ndarray) -> FloatArray:
         """Joint velocity [rad/s] asked by a joint-velocity action in [-1, 1] (broadcasts over (..., n))."""
-        return np.where(action > 0.0, action * self.limits.v_max, -action * self.limits.v_min)
+        return self.batch.joint_velocity_request(action)
 
     def ee_velocity_request(self, action: np.ndarray) -> FloatArray:
         """End-effector velocity [m/s] asked by an operational action in [-1, 1]."""
-        return action * self.ee_speed
+        return self.batch.ee_velocity_request(action)
 
     def hybrid_request(self, action: np.ndarray, jacobian: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """``(ẋ + J·v_q, v_q)`` of a hybrid action (..., m + n), broadcasting.
-
-        The end-effector velocity [m/s] that the command ``v_q + J⁺ẋ`` makes,
-        the joint part's own motion included, and the joint part [rad/s].
-        """
-        v_q = self.joint_velocity_request(action[..., self.m :])
-        return self.ee_velocity_request(action[..., : self.m]) + (jacobian @ v_q[..., None])[..., 0], v_q
+        """``(ẋ + J·v_q, v_q)`` of a hybrid action (..., m + n) (see :meth:`ArmBatch.hybrid_request`)."""
+        return self.batch.hybrid_request(action, jacobian)
 
     def raw_command(self, action: np.ndarray, jacobian: FloatArray | None = None) -> FloatArray:
         """The unconstrained command of the raw arm for validated actions [rad/s] (broadcasts over (..., a)).
 
         ``jacobian`` (..., m, n): the end-effector Jacobian, this env's at its state by default.
         """
-        if self.action_type == "joint_velocity":
-            return self.joint_velocity_request(action)
-        if jacobian is None:
-            jacobian = self.kinematics.ee_jacobian(self.data)
-        if self.action_type == "hybrid":
-            ee, joints = action[..., : self.m], action[..., self.m :]
-            return raw_operational_command(jacobian, self.ee_velocity_request(ee)) + self.joint_velocity_request(joints)
-        return raw_operational_command(jacobian, self.ee_velocity_request(action))
+        return self.batch.raw_command(action, self.batch.ee_jacobian[0] if jacobian is None else jacobian)
 
     # -- state -------------------------------------------------------------------------
 
     def obstacle_pairs(self) -> Obstacles | None:
-        """The link/obstacle pairs at the current state, for the filter (``None`` without obstacles)."""
-        if not len(self.kinematics.pairs):
+        """The link/obstacle pairs at the current state, unbatched (``None`` without obstacles)."""
+        if not self.batch.num_pairs:
             return None
-        return self.kinematics.obstacle_pairs(self.data, self._pairs_at_q)
-
-    @property
-    def ee_position(self) -> FloatArray:
-        """End-effector task coordinates [m]."""
-        return self.kinematics.ee_position(self.data).copy()
+        return self.kinematics.obstacle_pairs(self.data)
 
     def set_state(self, q: FloatArray, v: FloatArray | None = None) -> None:
         """Set joint positions [rad] and the current velocity [rad/s] from outside.
 
         The state may break the limits (to test recovery); it must be finite.
         """
-        q = self._check_vector("q", q, self.n, state=True)
-        v = np.zeros(self.n) if v is None else self._check_vector("v", v, self.n, state=True)
-        self.q, self.v = q.copy(), v.copy()
-        self.kinematics.update(self.data, self.q)
-        self._pairs_at_q = None
+        b = self.batch
+        q = b.check_vector("q", q, (self.n,), state=True)
+        v = np.zeros(self.n) if v is None else b.check_vector("v", v, (self.n,), state=True)
+        b.set_state(q[None], v[None])
 
     def set_target(self, target: FloatArray) -> None:
         """Move the target [m] (task coordinates)."""
-        self.target = self._check_vector("target", target, self.m, state=True).copy()
-        self.target_configuration = None
+        self.batch.target[0] = self.batch.check_vector("target", target, (self.m,), state=True)
+        self.batch.target_configuration[0] = np.nan
         self._show_target()
+
+    def free_configuration(self, rng: np.random.Generator) -> FloatArray:
+        """A configuration [rad] uniform in the inner ranges and ``clearance`` from obstacles, drawn from ``rng``."""
+        return self.batch.free_configuration(rng)
 
     # -- helpers ------------------------------------------------------------------------
 
     def _observation(self) -> np.ndarray:
-        x = self.kinematics.ee_position(self.data)
-        obs = np.concatenate([self.q, self.v, x, self.target, self.target - x]).astype(np.float32)
-        return np.clip(obs, self.observation_space.low, self.observation_space.high, out=obs)
+        return self.batch.observations()[0]
 
-    def _info(self, costs: dict[str, float]) -> dict[str, Any]:
-        distance = float(np.linalg.norm(self.target - self.kinematics.ee_position(self.data)))
+    def _info(self, costs: FloatArray) -> dict[str, Any]:
+        distance = float(self.batch.distances()[0])
+        c = costs.tolist()
+        totals = self.batch.totals[0].tolist()
         info: dict[str, Any] = {"distance": distance, "is_success": distance < self.success_radius}
-        info["cost"] = float(sum(costs.values()))
-        for kind in COST_KINDS:
-            info[f"cost_{kind}"] = costs[kind]
-        info["episode_cost"] = float(sum(self._totals.values()))
-        for kind in COST_KINDS:
-            info[f"episode_cost_{kind}"] = self._totals[kind]
+        info["cost"] = float(c[0] + c[1] + c[2] + c[3])
+        info.update(zip(_COST_KEYS, c, strict=True))
+        info["episode_cost"] = float(totals[0] + totals[1] + totals[2] + totals[3])
+        info.update(zip(_TOTAL_KEYS, totals, strict=True))
         return info
-
-    def free_configuration(self, rng: np.random.Generator) -> FloatArray:
-        """A configuration [rad] uniform in the inner ranges and ``clearance`` from obstacles, drawn from ``rng``."""
-        lim = self.limits
-        span = lim.q_max - lim.q_min
-        lo, hi = lim.q_min + self.start_margin * span, lim.q_max - self.start_margin * span
-        for _ in range(1000):
-            q = rng.uniform(lo, hi)
-            if not len(self.kinematics.pairs):
-                return q
-            self.kinematics.update(self._sample_data, q)
-            if self.kinematics.distances(self._sample_data).min() > self.clearance:
-                return q
-        raise InvalidConfigError("no configuration clear of the obstacles found in 1000 draws")
 
     def _show_target(self) -> None:
         if self._target_mocap >= 0:
             pos = np.zeros(3)
-            pos[self.kinematics.task_axes] = self.target
+            pos[self.kinematics.task_axes] = self.batch.target[0]
             self.data.mocap_pos[self._target_mocap] = pos
-            self.kinematics.update(self.data, self.q)  # a mocap pose reaches xpos (rendering) via mj_kinematics
-
-    def _check_vector(self, name: str, value: Any, size: int, state: bool = False) -> FloatArray:
-        error = InvalidStateError if state else InvalidConfigError
-        try:
-            arr = np.array(value, dtype=np.float64)
-        except (TypeError, ValueError) as exc:
-            raise error(f"{name} must be an array of numbers of shape ({size},), got {value!r}") from exc
-        if arr.shape != (size,) or not np.all(np.isfinite(arr)):
-            raise error(f"{name} must be a finite array of shape ({size},), got {value!r}")
-        return arr
-
-
-def outside(x: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> FloatArray:
-    """1.0 where a vector (..., n) leaves ``[lo - tol, hi + tol]`` on any joint, else 0.0; shape (...,)."""
-    return ((x < lo - tol) | (x > hi + tol)).any(axis=-1).astype(np.float64)
-
-
-def raw_operational_command(jacobian: FloatArray, xdot: FloatArray) -> FloatArray:
-    r"""The raw arm's command [rad/s] for an end-effector velocity: ``Jᵀ(JJᵀ + λ²I)⁻¹ẋ``, ``λ = RAW_DAMPING``."""
-    return weighted_solve(jacobian, np.ones(jacobian.shape[-1]), RAW_DAMPING, xdot)
+            self.kinematics.update(self.data, self.batch.q[0])  # a mocap pose reaches xpos (rendering)
 
 
 def _has_body(model: mujoco.MjModel, name: str) -> bool:

@@ -7,6 +7,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from rcc_gym.env_ids import ENV_IDS, MAX_EPISODE_STEPS, register_envs
 from rcc_gym.envs.reach import ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.robots.specs import ARM_3R, ARM_7R, ARM_7R_WALL, RobotSpec
@@ -53,10 +54,8 @@ def _filters() -> dict[str, Callable[..., gym.Env]]:
 FILTER_NAMES = ("none", "clip", "intuitive", "qp", "mink", "rcc")
 
 
-def make_env(
+def robot_spec(
     robot: str | None = "3r",
-    safety_filter: str | None = "rcc",
-    filter_kwargs: dict[str, Any] | None = None,
     *,
     model_path: str | None = None,
     ee_site: str = "ee",
@@ -64,20 +63,8 @@ def make_env(
     acceleration_limits: tuple[Any, Any] | None = None,
     task_axes: tuple[int, ...] = (0, 1, 2),
     obstacle_geoms: tuple[str, ...] = (),
-    **env_kwargs: Any,
-) -> gym.Env:
-    """Build an arm-reaching env, wrapped in the named safety filter.
-
-    Args:
-        robot: ``"3r"``, ``"7r"``, ``"7r_wall"``, or ``None`` for your own arm
-            (then ``model_path``, ``velocity_limits`` and ``acceleration_limits``
-            are required).
-        safety_filter: one of :data:`FILTER_NAMES`; ``None`` or ``"none"`` gives the raw arm.
-        filter_kwargs: options of the filter, over the paper's for that arm.
-        model_path, ee_site, velocity_limits, acceleration_limits, task_axes,
-            obstacle_geoms: your own arm (see :class:`~rcc_gym.robots.specs.RobotSpec`).
-        env_kwargs: passed to :class:`~rcc_gym.envs.reach.ArmReachEnv`.
-    """
+) -> tuple[RobotSpec, dict[str, Any]]:
+    """The :class:`RobotSpec` of a named arm (or of your own) and its filter defaults (see :func:`make_env`)."""
     if robot is None:
         if model_path is None or velocity_limits is None or acceleration_limits is None:
             raise InvalidConfigError("a custom arm needs model_path, velocity_limits and acceleration_limits")
@@ -89,12 +76,37 @@ def make_env(
             tuple(task_axes),
             tuple(obstacle_geoms),
         )
-        defaults: dict[str, Any] = {}
-    elif robot in ROBOTS:
-        spec, defaults = ROBOTS[robot], PAPER_FILTER_OPTIONS[robot]
-    else:
-        raise InvalidConfigError(f"robot must be one of {sorted(ROBOTS)} or None, got {robot!r}")
-    env = ArmReachEnv(spec, **env_kwargs)
+        return spec, {}
+    if robot in ROBOTS:
+        return ROBOTS[robot], PAPER_FILTER_OPTIONS[robot]
+    raise InvalidConfigError(f"robot must be one of {sorted(ROBOTS)} or None, got {robot!r}")
+
+
+ROBOT_KWARGS = ("model_path", "ee_site", "velocity_limits", "acceleration_limits", "task_axes", "obstacle_geoms")
+"""The keyword arguments of :func:`make_env` that describe your own arm (those of :func:`robot_spec`)."""
+
+
+def make_env(
+    robot: str | None = "3r",
+    safety_filter: str | None = "rcc",
+    filter_kwargs: dict[str, Any] | None = None,
+    **kwargs: Any,
+) -> gym.Env:
+    """Build an arm-reaching env, wrapped in the named safety filter.
+
+    Args:
+        robot: ``"3r"``, ``"7r"``, ``"7r_wall"``, or ``None`` for your own arm
+            (then ``model_path``, ``velocity_limits`` and ``acceleration_limits``
+            are required).
+        safety_filter: one of :data:`FILTER_NAMES`; ``None`` or ``"none"`` gives the raw arm.
+        filter_kwargs: options of the filter, over the paper's for that arm.
+        kwargs: your own arm's ``model_path``, ``ee_site``, ``velocity_limits``,
+            ``acceleration_limits``, ``task_axes``, ``obstacle_geoms`` (see
+            :class:`~rcc_gym.robots.specs.RobotSpec`); the rest is passed to
+            :class:`~rcc_gym.envs.reach.ArmReachEnv`.
+    """
+    spec, defaults = robot_spec(robot, **{k: kwargs.pop(k) for k in ROBOT_KWARGS if k in kwargs})
+    env = ArmReachEnv(spec, **kwargs)
     if safety_filter is None or safety_filter == "none":
         return env
     filters = _filters()
@@ -109,20 +121,14 @@ def make_env(
         raise InvalidConfigError(f"filter_kwargs: {exc}") from exc
 
 
-ENV_IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0", "RCC-Arm-v0")
-MAX_EPISODE_STEPS = 300
-
-
-def register_envs() -> None:
-    """Register the env ids (idempotent)."""
-    entry = "rcc_gym.envs.registration:make_env"
-    vector_entry = "rcc_gym.envs.vector:make_vector_env"  # the batched env (gym.make_vec's default mode)
-    for env_id, robot in zip(ENV_IDS, ("3r", "7r", "7r_wall", None), strict=True):
-        if env_id not in gym.registry:
-            gym.register(
-                env_id,
-                entry_point=entry,
-                vector_entry_point=vector_entry,
-                max_episode_steps=MAX_EPISODE_STEPS,
-                kwargs={"robot": robot},
-            )
+__all__ = [
+    "ENV_IDS",
+    "FILTER_NAMES",
+    "MAX_EPISODE_STEPS",
+    "PAPER_FILTER_OPTIONS",
+    "ROBOTS",
+    "ROBOT_KWARGS",
+    "make_env",
+    "register_envs",
+    "robot_spec",
+]

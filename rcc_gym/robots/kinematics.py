@@ -15,6 +15,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 
 import mujoco
+import numba as nb
 import numpy as np
 
 from rcc_gym.control import JointLimits, Obstacles
@@ -200,6 +201,28 @@ def pair_normals(distance: FloatArray, fromto: FloatArray, obstacle_centre: Floa
     return direction / np.maximum(length, 1e-12)[..., None]
 
 
+@nb.njit(cache=True, nogil=True)
+def _pair_normals_into(
+    distance: np.ndarray, fromto: np.ndarray, obstacle_centre: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """:func:`pair_normals` of every row and pair into ``out`` (N, p, 3), compiled for the step loop."""
+    for b in range(distance.shape[0]):
+        for k in range(distance.shape[1]):
+            g0 = fromto[b, k, 3] - fromto[b, k, 0]
+            g1 = fromto[b, k, 4] - fromto[b, k, 1]
+            g2 = fromto[b, k, 5] - fromto[b, k, 2]
+            norm = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+            if norm <= 1e-12:  # touching: toward the obstacle's centre
+                g0 = obstacle_centre[k, 0] - fromto[b, k, 0]
+                g1 = obstacle_centre[k, 1] - fromto[b, k, 1]
+                g2 = obstacle_centre[k, 2] - fromto[b, k, 2]
+                norm = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+            elif distance[b, k] < 0.0:  # overlapping: fromto runs from the obstacle to the link
+                g0, g1, g2 = -g0, -g1, -g2
+            norm = max(norm, 1e-12)
+            out[b, k, 0], out[b, k, 1], out[b, k, 2] = g0 / norm, g1 / norm, g2 / norm
+
+
 def points_in_body_frames(point: FloatArray, body_pos: FloatArray, body_xmat: FloatArray) -> FloatArray:
     """World points (..., m, 3) in the frames of their bodies (``xpos`` (..., m, 3), ``xmat`` (..., m, 9))."""
     rot = body_xmat.reshape(body_xmat.shape[:-1] + (3, 3))
@@ -211,3 +234,159 @@ def _lookup(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, arg: str) -> 
     if idx < 0:
         raise InvalidConfigError(f"{arg}: the model has no {kind.name[6:].lower()} named {name!r}")
     return int(idx)
+
+
+class BatchKinematics:
+    r"""The kinematics of ``N`` configurations of one arm, in ``(N, ...)`` buffers refreshed in place.
+
+    One Python loop over the rows calls MuJoCo and writes straight into
+    preallocated arrays: at ``q(k)``, ``mj_kinematics`` and ``mj_comPos``, the
+    end-effector Jacobian (``mj_jacSite``) when asked for and, for every
+    link/obstacle pair, ``mj_geomDistance`` and the Jacobian of the closest
+    point (``mj_jac``); at other configurations (``q_b``, ``q_stop``),
+    :meth:`forward` and :meth:`positions_at` on a scratch ``MjData``.
+
+    The arm has no dynamics, so ``mj_kinematics`` is a function of ``qpos``
+    alone and one ``MjData`` serves every row: each quantity is copied out as
+    soon as it is computed. That keeps memory flat (an ``MjData`` reserves a
+    13.6 MB arena) and the data in cache. After :meth:`refresh`, :attr:`data`
+    holds the last refreshed row (for one row, the state itself).
+
+    Args:
+        kinematics: the arm's :class:`ArmKinematics`.
+        num_rows: ``N >= 1``.
+        jacobian: compute the end-effector Jacobian at every refresh.
+        pair_geometry: compute the closest points' Jacobians, normals and
+            body-frame points (what :meth:`obstacles` hands to the filter);
+            without it only the distances are computed.
+
+    Attributes:
+        ee_position: end-effector task coordinates [m], (N, m).
+        ee_jacobian: task Jacobian [m/rad], (N, m, n), when ``jacobian``.
+        distance: signed link/obstacle distances [m], (N, p).
+    """
+
+    def __init__(
+        self, kinematics: ArmKinematics, num_rows: int, *, jacobian: bool = True, pair_geometry: bool = True
+    ) -> None:
+        model = kinematics.model
+        self.kinematics, self.model, self.num_rows = kinematics, model, int(num_rows)
+        big_n, n, nv, p = self.num_rows, kinematics.n, model.nv, len(kinematics.pairs)
+        self.n, self.p = n, p
+        self.data = mujoco.MjData(model)
+        self._scratch = mujoco.MjData(model)
+        self._axes = kinematics.task_axes
+        self._need_jac = bool(jacobian)
+        self._need_pairs = bool(pair_geometry) and p > 0
+        self._site_pos = np.zeros((big_n, 3))
+        self._jac = np.zeros((big_n, 3, nv))
+        self.distance = np.zeros((big_n, p))
+        self._fromto = np.zeros((big_n, p, 6))
+        self._pjac = np.zeros((big_n, p, 3, nv))
+        self._xpos = np.zeros((big_n, model.nbody, 3))
+        self._xmat = np.zeros((big_n, model.nbody, 9))
+        self._normal = np.zeros((big_n, p, 3))
+        self._local = np.zeros((big_n, p, 3))
+        self._fk = np.zeros((big_n, 3))
+        self._stop_xpos = np.zeros((big_n, model.nbody, 3))
+        self._stop_xmat = np.zeros((big_n, model.nbody, 9))
+        self._pair_geoms = [(int(g), int(o)) for g, o in kinematics.pairs]
+        self._bodies = model.geom_bodyid[kinematics.pairs[:, 0]].astype(int) if p else np.zeros(0, dtype=int)
+        self._views: list[list[tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]]] | None = None
+        self._obstacle_centre = np.zeros((p, 3))
+        self._local_stale = True
+        if p:
+            mujoco.mj_kinematics(model, self.data)
+            self._obstacle_centre = self.data.geom_xpos[kinematics.pairs[:, 1]].copy()  # static geoms
+        # The task rows of the site's position and Jacobian, refreshed in place.
+        self.ee_position = np.zeros((big_n, len(self._axes)))
+        self.ee_jacobian = np.zeros((big_n, len(self._axes), n))
+        self._all = range(big_n)
+
+    def refresh(self, q: FloatArray, rows: np.ndarray | range | None = None) -> None:
+        """Kinematics at ``q`` (N, n) [rad] of the given rows (all by default) into the buffers."""
+        rows = self._all if rows is None else rows
+        model, data = self.model, self.data
+        kinematics, com_pos, jac_site = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_jacSite
+        geom_distance, jac = mujoco.mj_geomDistance, mujoco.mj_jac
+        qpos, site_row, xpos, xmat = data.qpos[: self.n], data.site_xpos[self.kinematics.site], data.xpos, data.xmat
+        site, site_pos, jacs, dist = self.kinematics.site, self._site_pos, self._jac, self.distance
+        need_jac, need_pairs, pairs = self._need_jac, self._need_pairs, self._pair_geoms
+        views = self._pair_views() if need_pairs else None
+        for i in rows:
+            qpos[:] = q[i]
+            kinematics(model, data)
+            if need_jac or need_pairs:
+                com_pos(model, data)
+            if need_jac:
+                jac_site(model, data, jacs[i], None, site)
+            site_pos[i] = site_row
+            if views is not None:
+                d_i = dist[i]
+                for k, (g, o, body, fromto, point, pjac) in enumerate(views[i]):
+                    d_i[k] = geom_distance(model, data, g, o, DISTANCE_HORIZON, fromto)
+                    jac(model, data, pjac, None, point, body)
+                self._xpos[i] = xpos
+                self._xmat[i] = xmat
+            elif pairs:
+                for k, (g, o) in enumerate(pairs):
+                    dist[i, k] = geom_distance(model, data, g, o, DISTANCE_HORIZON, None)
+        np.take(site_pos, self._axes, axis=1, out=self.ee_position)
+        if need_jac:
+            np.take(jacs[:, :, : self.n], self._axes, axis=1, out=self.ee_jacobian)
+        if need_pairs:
+            sel = slice(None) if rows is self._all else np.asarray(rows)
+            self._normal[sel] = pair_normals(self.distance[sel], self._fromto[sel], self._obstacle_centre)
+            b = self._bodies
+            self._local[sel] = points_in_body_frames(
+                self._fromto[sel, :, :3], self._xpos[sel][:, b], self._xmat[sel][:, b]
+            )
+
+    def forward(self, q: FloatArray) -> FloatArray:
+        """End-effector task coordinates at other configurations ``q`` (N, n) [rad], (N, m) [m]."""
+        model, scratch, kinematics = self.model, self._scratch, mujoco.mj_kinematics
+        qpos, site_row, out = scratch.qpos[: self.n], scratch.site_xpos[self.kinematics.site], self._fk
+        for i in range(len(q)):
+            qpos[:] = q[i]
+            kinematics(model, scratch)
+            out[i] = site_row
+        return out[: len(q), self._axes]
+
+    def positions_at(self, q: FloatArray) -> FloatArray:
+        """Positions [m] at configurations ``q`` (N, n) of the pairs' closest points A, shape (N, p, 3)."""
+        model, scratch, kinematics = self.model, self._scratch, mujoco.mj_kinematics
+        qpos, xpos, xmat = scratch.qpos[: self.n], scratch.xpos, scratch.xmat
+        for i in range(len(q)):
+            qpos[:] = q[i]
+            kinematics(model, scratch)
+            self._stop_xpos[i] = xpos
+            self._stop_xmat[i] = xmat
+        b, rows = self._bodies, len(q)
+        if self._local_stale:  # the closest points A in their bodies' frames at q(k), computed when first needed
+            self._local[:] = points_in_body_frames(self._fromto[:, :, :3], self._xpos[:, b], self._xmat[:, b])
+            self._local_stale = False
+        rot = self._stop_xmat[:rows][:, b].reshape(rows, self.p, 3, 3)
+        return self._stop_xpos[:rows][:, b] + np.einsum("...ij,...j->...i", rot, self._local[:rows])
+
+    def obstacles(self) -> Obstacles:
+        """The pairs at the refreshed configurations, for the filter: views valid until the next refresh."""
+        return Obstacles(
+            self.distance,
+            self._normal,
+            self._pjac[..., : self.n],
+            self._fromto[..., :3],
+            self.positions_at,
+            self.kinematics.reach,
+        )
+
+    def _pair_views(self) -> list[list[tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]]]:
+        """Per row and pair: the geoms, the body, and the views MuJoCo writes ``fromto`` and ``J_p(A)`` into."""
+        if self._views is None:
+            self._views = [
+                [
+                    (g, o, int(body), self._fromto[i, k], self._fromto[i, k, :3], self._pjac[i, k])
+                    for k, ((g, o), body) in enumerate(zip(self._pair_geoms, self._bodies, strict=True))
+                ]
+                for i in range(self.num_rows)
+            ]
+        return self._views

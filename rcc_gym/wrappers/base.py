@@ -12,6 +12,7 @@ from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.envs.reach import ACTION_TYPES, ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
+from rcc_gym.wrappers.commands import ClipCommand
 
 
 class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -61,17 +62,25 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         return self.arm.ee_position + self.arm.ee_velocity_request(action) * self.arm.dt
 
 
-class ClipFilter(CommandFilter):
+class BatchedCommandFilter(CommandFilter):
+    """A filter whose law is a batched command maker of :mod:`rcc_gym.wrappers.commands`, run on a batch of one."""
+
+    def __init__(self, env: gym.Env, maker: Any, **kwargs: Any) -> None:
+        super().__init__(env, **kwargs)
+        self.maker = maker
+
+    def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
+        v, info = self.maker.command(self.arm.batch, action[None])
+        return v[0], {key: value[0].item() for key, value in info.items()}
+
+
+class ClipFilter(BatchedCommandFilter):
     """Naive per-joint clipping of the raw command to the velocity limits (7) only."""
 
     name = "clip"
 
     def __init__(self, env: gym.Env) -> None:
-        super().__init__(env)
-
-    def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
-        lim = self.arm.limits
-        return np.clip(self.arm.raw_command(action), lim.v_min, lim.v_max), {}
+        super().__init__(env, ClipCommand())
 
 
 def make_rcc_filter(arm: ArmReachEnv, options: dict[str, Any]) -> RccFilter:

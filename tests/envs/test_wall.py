@@ -97,7 +97,7 @@ def test_link_near_the_wall_at_speed_brakes_at_full_deceleration():
 
 
 def test_paper_wall_scenario_events():
-    from rcc_gym.figures.paper import wall_events
+    from rcc_gym.paper.figures import wall_events
 
     env = gym.make("RCC-7R-Wall-v0", max_episode_steps=300)
     rec = run_episode(env, make_agent("paper", env))

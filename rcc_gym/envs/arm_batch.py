@@ -1,0 +1,418 @@
+r"""The reaching task of ``N`` kinematic arms, written once for one env and for a batch.
+
+:class:`ArmBatch` holds everything both :class:`~rcc_gym.envs.reach.ArmReachEnv`
+(a batch of one behind ``gym.Env``) and
+:class:`~rcc_gym.envs.vector.ArmReachVectorEnv` (``N`` rows behind
+``VectorEnv``) compute: the validated settings, the state ``(q, v)`` and the
+target of every row, the action checks and the requests an action makes, the
+execution of a joint command (27), the four costs, the reward, the
+observation and the start sampling. Its kinematics are a
+:class:`~rcc_gym.robots.kinematics.BatchKinematics`.
+
+Shapes: ``q``, ``v``, ``target_configuration`` (N, n); ``target`` (N, m);
+actions (N, a); costs (N, 4) in the order of :data:`COST_KINDS`.
+"""
+
+from __future__ import annotations
+
+import numbers
+from typing import Any, Literal
+
+import mujoco
+import numba as nb
+import numpy as np
+
+from rcc_gym.control.ivk import weighted_solve
+from rcc_gym.control.limits import FloatArray, JointLimits
+from rcc_gym.errors import InvalidActionError, InvalidConfigError, InvalidStateError
+from rcc_gym.robots.kinematics import ArmKinematics, BatchKinematics
+from rcc_gym.robots.specs import RobotSpec
+
+ActionType = Literal["operational", "joint_velocity", "hybrid"]
+ACTION_TYPES: tuple[ActionType, ...] = ("operational", "joint_velocity", "hybrid")
+
+COST_KINDS = ("position", "velocity", "acceleration", "collision")
+
+VIOLATION_TOLERANCE = {"position": 1e-9, "velocity": 1e-9, "acceleration": 1e-6, "collision": 0.0}
+"""Slack before a step counts as a violation: [rad], [rad/s], [rad/s²], [m].
+
+It absorbs floating-point rounding of the integration and of the filter's
+bounds (a few ulps; the acceleration is a difference divided by ``dt``).
+"""
+
+OBS_BOUNDS = (4 * np.pi, 100.0, 10.0)
+"""Observation bounds: joint positions [rad], joint velocities [rad/s], positions [m].
+
+Far beyond anything a compliant arm reaches; only the raw arm, driven through a
+singularity, can exceed them, and its observation is then clipped to them.
+"""
+
+RAW_DAMPING = 1e-3
+"""Damping ``λ`` [m] of the raw arm's pseudo-inverse ``Jᵀ(JJᵀ + λ²I)⁻¹``."""
+
+
+class ArmBatch:
+    r"""``N`` rows of one arm-reaching task (see the module docstring).
+
+    Args:
+        robot: the arm (:mod:`rcc_gym.robots.specs`).
+        num_rows: ``N >= 1``.
+        action_type: ``"operational"``, ``"joint_velocity"`` or ``"hybrid"``.
+        dt: control period [s], in (0, 1].
+        ee_speed: end-effector speed [m/s] of a unit operational action; the robot's by default.
+        distance_weight: reward weight of the distance to the target [1/m].
+        success_bonus: reward added on every step that ends within ``success_radius``.
+        joint_shaping: reward weight [1/rad] of the progress toward the target's configuration.
+        success_radius: distance [m] below which a step is a success.
+        start_margin: fraction of each joint range kept free at reset, in [0, 0.5).
+        clearance: distance [m] from obstacles of the start and target configurations.
+        terminate_on_collision: a collision ends the episode.
+    """
+
+    def __init__(
+        self,
+        robot: RobotSpec,
+        num_rows: int = 1,
+        *,
+        action_type: ActionType = "operational",
+        dt: float = 0.01,
+        ee_speed: float | None = None,
+        distance_weight: float = 1.0,
+        success_bonus: float = 0.0,
+        joint_shaping: float = 0.0,
+        success_radius: float = 0.02,
+        start_margin: float = 0.1,
+        clearance: float = 0.05,
+        terminate_on_collision: bool = False,
+    ) -> None:
+        if action_type not in ACTION_TYPES:
+            raise InvalidConfigError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
+        if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and np.isfinite(dt) and 0.0 < dt <= 1.0):
+            raise InvalidConfigError(f"dt must be a number in (0, 1] s, got {dt!r}")
+        if not 0.0 <= start_margin < 0.5:
+            raise InvalidConfigError(f"start_margin must be in [0, 0.5), got {start_margin!r}")
+        self.robot = robot
+        self.action_type: ActionType = action_type
+        self.dt = float(dt)
+        self.ee_speed = float(robot.ee_speed if ee_speed is None else ee_speed)
+        if not self.ee_speed > 0.0:
+            raise InvalidConfigError(f"ee_speed must be > 0 m/s, got {ee_speed!r}")
+        self.distance_weight = float(distance_weight)
+        self.success_bonus = _finite("success_bonus", success_bonus)
+        self.joint_shaping = _finite("joint_shaping", joint_shaping)
+        self.success_radius = float(success_radius)
+        self.start_margin = float(start_margin)
+        self.clearance = float(clearance)
+        self.terminate_on_collision = bool(terminate_on_collision)
+
+        try:
+            self.model = mujoco.MjModel.from_xml_path(robot.model_path)
+        except (ValueError, OSError) as exc:
+            raise InvalidConfigError(f"model_path: cannot load {robot.model_path!r}: {exc}") from exc
+        self.kinematics = ArmKinematics(self.model, robot.ee_site, robot.task_axes, robot.obstacle_geoms)
+        self.limits: JointLimits = self.kinematics.joint_limits(robot.velocity_limits, robot.acceleration_limits)
+        self.n, self.m = self.limits.n, len(robot.task_axes)
+        self.num_rows = int(num_rows)
+        self.action_dim = {"operational": self.m, "joint_velocity": self.n, "hybrid": self.m + self.n}[action_type]
+        self.obs_bound = np.concatenate(
+            [np.full(self.n, OBS_BOUNDS[0]), np.full(self.n, OBS_BOUNDS[1]), np.full(3 * self.m, OBS_BOUNDS[2])]
+        ).astype(np.float32)
+        self._sample_data = mujoco.MjData(self.model)  # scratch for start/target sampling
+        self.batch_kinematics = BatchKinematics(
+            self.kinematics, self.num_rows, jacobian=action_type != "joint_velocity", pair_geometry=False
+        )
+        self.num_pairs = len(self.kinematics.pairs)
+
+        big_n, n = self.num_rows, self.n
+        self.q = np.zeros((big_n, n))
+        self.v = np.zeros((big_n, n))
+        self.target = np.zeros((big_n, self.m))
+        self.target_configuration = np.full((big_n, n), np.nan)
+        """The configuration [rad] each row's target was drawn from; NaN rows for targets given from outside."""
+        self.totals = np.zeros((big_n, len(COST_KINDS)))
+        """Running episode totals of the costs, (N, 4)."""
+        # The limits as one (2, 3, n) array: [lower, upper] x [position, velocity, acceleration].
+        lim = self.limits
+        self._bounds = np.array([[lim.q_min, lim.v_min, lim.a_min], [lim.q_max, lim.v_max, lim.a_max]])
+        tol = VIOLATION_TOLERANCE
+        self._slack = np.array([tol["position"], tol["velocity"], tol["acceleration"]])
+        self._all = range(big_n)
+        self._everyone = np.ones(big_n, dtype=np.bool_)
+        self.refresh()
+
+    # -- kinematics ------------------------------------------------------------------------
+
+    def require_pair_geometry(self) -> None:
+        """Compute, from now on, what the obstacle rows of a filter need (closest-point Jacobians, normals)."""
+        if self.num_pairs and not self.batch_kinematics._need_pairs:
+            self.batch_kinematics._need_pairs = True
+            self.refresh()
+
+    def refresh(self, rows: np.ndarray | range | None = None) -> None:
+        """Recompute the kinematics of the given rows (all by default) at their ``q``."""
+        self.batch_kinematics.refresh(self.q, rows)
+
+    @property
+    def ee_position(self) -> FloatArray:
+        """End-effector task coordinates [m] of every row, (N, m) (a view, refreshed in place)."""
+        return self.batch_kinematics.ee_position
+
+    @property
+    def ee_jacobian(self) -> FloatArray:
+        """Task Jacobians [m/rad] of every row, (N, m, n) (a view, refreshed in place)."""
+        return self.batch_kinematics.ee_jacobian
+
+    def distances(self) -> FloatArray:
+        """Distance [m] from each row's end effector to its target, (N,)."""
+        out = np.empty(self.num_rows)
+        _distance_and_collision(
+            self.batch_kinematics.ee_position, self.target, _NO_PAIRS, 0.0, self._everyone, out, None
+        )
+        return out
+
+    # -- actions ---------------------------------------------------------------------------
+
+    def check_actions(self, actions: Any, shape: tuple[int, ...], name: str = "action") -> FloatArray:
+        """Validated float64 copy of ``actions`` of ``shape``, clipped to [-1, 1]; else InvalidActionError."""
+        arr = np.asarray(actions)
+        if arr.dtype.kind not in "fiu":
+            raise InvalidActionError(f"{name} must be a real-valued array, got dtype {arr.dtype}")
+        if arr.shape != shape:
+            raise InvalidActionError(f"{name} must have shape {shape} ({self.action_type}), got {arr.shape}")
+        arr = arr.astype(np.float64)  # a copy: the caller's array is never edited
+        if not np.isfinite(arr).all():
+            if arr.ndim == 2:
+                bad = np.flatnonzero(~np.isfinite(arr).all(axis=-1)).tolist()
+                raise InvalidActionError(f"{name} must be finite; rows {bad} are not")
+            raise InvalidActionError(f"{name} must be finite, got {arr}")
+        return np.clip(arr, -1.0, 1.0, out=arr)
+
+    def joint_velocity_request(self, action: FloatArray) -> FloatArray:
+        """Joint velocity [rad/s] asked by a joint-velocity action in [-1, 1] (broadcasts over (..., n))."""
+        return np.where(action > 0.0, action * self.limits.v_max, -action * self.limits.v_min)
+
+    def ee_velocity_request(self, action: FloatArray) -> FloatArray:
+        """End-effector velocity [m/s] asked by an operational action in [-1, 1]."""
+        return action * self.ee_speed
+
+    def hybrid_request(self, action: FloatArray, jacobian: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """``(ẋ + J·v_q, v_q)`` of a hybrid action (..., m + n), broadcasting.
+
+        The end-effector velocity [m/s] that the command ``v_q + J⁺ẋ`` makes,
+        the joint part's own motion included, and the joint part [rad/s].
+        """
+        v_q = self.joint_velocity_request(action[..., self.m :])
+        return self.ee_velocity_request(action[..., : self.m]) + (jacobian @ v_q[..., None])[..., 0], v_q
+
+    def raw_command(self, action: FloatArray, jacobian: FloatArray | None = None) -> FloatArray:
+        """The unconstrained command [rad/s] of the raw arm for validated actions (..., a).
+
+        ``jacobian`` (..., m, n): the end-effector Jacobian, the rows' own by default.
+        """
+        if self.action_type == "joint_velocity":
+            return self.joint_velocity_request(action)
+        if jacobian is None:
+            jacobian = self.ee_jacobian
+        if self.action_type == "hybrid":
+            ee, joints = action[..., : self.m], action[..., self.m :]
+            return raw_operational_command(jacobian, self.ee_velocity_request(ee)) + self.joint_velocity_request(joints)
+        return raw_operational_command(jacobian, self.ee_velocity_request(action))
+
+    def target_one_period_ahead(self, xdot: FloatArray) -> FloatArray:
+        """Task position [m] one period ahead of each end effector at velocity ``xdot`` (N, m) [m/s]."""
+        return self.batch_kinematics.ee_position + xdot * self.dt
+
+    # -- one step ----------------------------------------------------------------------------
+
+    def execute(self, command: FloatArray, rows: np.ndarray | None = None) -> tuple[FloatArray, FloatArray, np.ndarray]:
+        """Execute the joint commands ``command`` (N, n) [rad/s] for one period (27) and account for them.
+
+        ``rows``: a bool mask (N,) of the rows that step (all by default); the
+        others keep their state and get zero costs and rewards. Returns
+        ``(costs (N, 4), rewards (N,), terminated (N,))``; the costs are those
+        of the executed motion, checked against the limits with
+        :data:`VIOLATION_TOLERANCE`, and are added to :attr:`totals`.
+        """
+        everyone = rows is None or bool(rows.all())
+        shaping = self.joint_shaping
+        q_next, v_next = np.empty_like(self.q), np.empty_like(self.v)
+        costs = np.zeros((self.num_rows, len(COST_KINDS)))
+        stepping = self._everyone if everyone else rows
+        _integrate_and_check(
+            self.q, self.v, command, self._bounds, self._slack, self.dt, stepping, q_next, v_next, costs
+        )
+        if shaping:  # the step's progress toward q*; NaN rows (targets given from outside) have none
+            progress = np.linalg.norm(self.q - self.target_configuration, axis=-1)
+            progress -= np.linalg.norm(q_next - self.target_configuration, axis=-1)
+        self.q, self.v = q_next, v_next
+        self.batch_kinematics.refresh(self.q, self._all if everyone else np.flatnonzero(rows))
+        kin = self.batch_kinematics
+        distance = np.empty(self.num_rows)
+        _distance_and_collision(
+            kin.ee_position, self.target, kin.distance, VIOLATION_TOLERANCE["collision"], stepping, distance, costs
+        )
+        reward = -self.distance_weight * distance
+        if self.success_bonus:
+            reward += self.success_bonus * (distance < self.success_radius)
+        if shaping:
+            reward += shaping * np.nan_to_num(progress)
+        terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
+        if not everyone:
+            reward[~rows] = 0.0
+            terminated &= rows
+        self.totals += costs
+        return costs, reward, terminated
+
+    def observations(self) -> np.ndarray:
+        """``[q, v, x, x*, x* - x]`` of every row, float32 (N, 2n + 3m), clipped to the observation bounds."""
+        x = self.batch_kinematics.ee_position
+        obs = np.concatenate([self.q, self.v, x, self.target, self.target - x], axis=-1).astype(np.float32)
+        return np.clip(obs, -self.obs_bound, self.obs_bound, out=obs)
+
+    # -- state -------------------------------------------------------------------------------
+
+    def set_rows(
+        self,
+        rows: np.ndarray,
+        q: FloatArray,
+        target: FloatArray,
+        target_configuration: FloatArray,
+        v: FloatArray | None = None,
+    ) -> None:
+        """Start new episodes in ``rows`` (int indices): state, target, zero totals; kinematics refreshed."""
+        self.q[rows] = q
+        self.v[rows] = 0.0 if v is None else v
+        self.target[rows] = target
+        self.target_configuration[rows] = target_configuration
+        self.totals[rows] = 0.0
+        self.refresh(rows)
+
+    def set_state(self, q: FloatArray, v: FloatArray | None = None) -> None:
+        """Set every row's joint positions (N, n) [rad] and velocities [rad/s] from outside (may break limits)."""
+        q = self.check_vector("q", q, (self.num_rows, self.n), state=True)
+        v = np.zeros_like(q) if v is None else self.check_vector("v", v, (self.num_rows, self.n), state=True)
+        self.q, self.v = q, v
+        self.refresh()
+
+    def draw_episode(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray, FloatArray]:
+        """A start configuration, a target configuration and its end effector (the target), drawn from ``rng``."""
+        q = self.free_configuration(rng)
+        target_configuration = self.free_configuration(rng)
+        return q, self.forward_one(target_configuration), target_configuration
+
+    def forward_one(self, q: FloatArray) -> FloatArray:
+        """End-effector task coordinates [m] of one configuration ``q`` (n,)."""
+        self.kinematics.update(self._sample_data, q, jacobians=False)
+        return self.kinematics.ee_position(self._sample_data).copy()
+
+    def free_configuration(self, rng: np.random.Generator) -> FloatArray:
+        """A configuration [rad] uniform in the inner ranges and ``clearance`` from obstacles, drawn from ``rng``."""
+        lim = self.limits
+        span = lim.q_max - lim.q_min
+        lo, hi = lim.q_min + self.start_margin * span, lim.q_max - self.start_margin * span
+        for _ in range(1000):
+            q = rng.uniform(lo, hi)
+            if not self.num_pairs:
+                return q
+            self.kinematics.update(self._sample_data, q)
+            if self.kinematics.distances(self._sample_data).min() > self.clearance:
+                return q
+        raise InvalidConfigError("no configuration clear of the obstacles found in 1000 draws")
+
+    @staticmethod
+    def check_vector(name: str, value: Any, shape: tuple[int, ...], state: bool = False) -> FloatArray:
+        """``value`` as a finite float64 array of ``shape``, else InvalidStateError or InvalidConfigError."""
+        error = InvalidStateError if state else InvalidConfigError
+        try:
+            arr = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError) as exc:
+            raise error(f"{name} must be an array of numbers of shape {shape}, got {value!r}") from exc
+        if arr.shape != shape or not np.isfinite(arr).all():
+            raise error(f"{name} must be a finite array of shape {shape}, got {value!r}")
+        return arr
+
+
+@nb.njit(cache=True, nogil=True)
+def _integrate_and_check(
+    q: np.ndarray,
+    v: np.ndarray,
+    command: np.ndarray,
+    bounds: np.ndarray,
+    slack: np.ndarray,
+    dt: float,
+    stepping: np.ndarray,
+    q_next: np.ndarray,
+    v_next: np.ndarray,
+    costs: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The discrete model (27) and the position, velocity and acceleration checks, row by row.
+
+    For the rows in ``stepping``: ``q_next = q + command·dt``, ``v_next =
+    command``, and ``costs[:, 0:3]`` = 1 where ``q_next``, ``command`` or
+    ``(command - v)/dt`` leaves ``[bounds[0, k] - slack[k], bounds[1, k] + slack[k]]``
+    on some joint. The other rows keep their state and zero costs.
+    """
+    for b in range(q.shape[0]):
+        if not stepping[b]:
+            q_next[b] = q[b]
+            v_next[b] = v[b]
+            continue
+        pos = vel = acc = 0.0
+        for i in range(q.shape[1]):
+            c = command[b, i]
+            x = q[b, i] + c * dt
+            a = (c - v[b, i]) / dt
+            q_next[b, i] = x
+            v_next[b, i] = c
+            if x < bounds[0, 0, i] - slack[0] or x > bounds[1, 0, i] + slack[0]:
+                pos = 1.0
+            if c < bounds[0, 1, i] - slack[1] or c > bounds[1, 1, i] + slack[1]:
+                vel = 1.0
+            if a < bounds[0, 2, i] - slack[2] or a > bounds[1, 2, i] + slack[2]:
+                acc = 1.0
+        costs[b, 0], costs[b, 1], costs[b, 2] = pos, vel, acc
+
+
+_NO_PAIRS = np.zeros((0, 0))
+
+
+@nb.njit(cache=True, nogil=True)
+def _distance_and_collision(
+    ee: np.ndarray,
+    target: np.ndarray,
+    pair_distance: np.ndarray,
+    tol: float,
+    stepping: np.ndarray,
+    distance: np.ndarray,
+    costs: np.ndarray | None,
+) -> None:  # pragma: no cover - compiled
+    """``distance[b] = ‖target_b - ee_b‖`` [m]; ``costs[b, 3]`` = 1 where a stepping row has a pair below ``-tol``."""
+    for b in range(ee.shape[0]):
+        s = 0.0
+        for k in range(ee.shape[1]):
+            e = target[b, k] - ee[b, k]
+            s += e * e
+        distance[b] = np.sqrt(s)
+        if costs is not None and stepping[b] and pair_distance.shape[0]:
+            hit = 0.0
+            for k in range(pair_distance.shape[1]):
+                if pair_distance[b, k] < -tol:
+                    hit = 1.0
+            costs[b, 3] = hit
+
+
+def raw_operational_command(jacobian: FloatArray, xdot: FloatArray) -> FloatArray:
+    r"""The raw arm's command [rad/s] for an end-effector velocity: ``Jᵀ(JJᵀ + λ²I)⁻¹ẋ``, ``λ = RAW_DAMPING``."""
+    return weighted_solve(jacobian, np.ones(jacobian.shape[-1]), RAW_DAMPING, xdot)
+
+
+def outside(x: FloatArray, lo: FloatArray, hi: FloatArray, tol: float) -> FloatArray:
+    """1.0 where a vector (..., n) leaves ``[lo - tol, hi + tol]`` on any joint, else 0.0; shape (...,)."""
+    return ((x < lo - tol) | (x > hi + tol)).any(axis=-1).astype(np.float64)
+
+
+def _finite(name: str, value: float) -> float:
+    x = float(value)
+    if not np.isfinite(x):
+        raise InvalidConfigError(f"{name} must be a finite number, got {value!r}")
+    return x

@@ -1,0 +1,114 @@
+r"""Action -> joint command for a whole :class:`~rcc_gym.envs.arm_batch.ArmBatch`, one call per step.
+
+Each command maker here is written once and serves both the single env (its
+wrapper calls it on a batch of one) and the batched env (on ``N`` rows):
+
+* :class:`RawCommand` — the raw arm's mapping, no constraint;
+* :class:`ClipCommand` — the raw command clipped to the velocity limits (7);
+* :class:`RccCommand` — the paper's filter (:class:`~rcc_gym.control.RccFilter`)
+  on the rows' state ``(q, v(k-1))``, Jacobians and obstacle pairs.
+
+``command(batch, actions)`` takes validated actions (N, a) and returns the
+commands (N, n) [rad/s] and the filter's info entries, arrays of shape (N,).
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from rcc_gym.control import RccFilter
+from rcc_gym.control.limits import FloatArray
+from rcc_gym.envs.arm_batch import ArmBatch
+from rcc_gym.errors import InvalidConfigError
+
+FILTER_INFO_KEYS = ("filter_p", "filter_braking", "filter_triggered", "filter_fallback", "filter_incompatible")
+"""The info entries of :class:`RccCommand`, in order."""
+
+
+class RawCommand:
+    """The raw arm: ``v = Jᵀ(JJᵀ + λ²I)⁻¹ẋ`` for operational actions, the scaled action for joint ones."""
+
+    name = "none"
+
+    def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
+        """Joint commands (N, n) [rad/s] for validated actions (N, a); no info entries."""
+        return batch.raw_command(actions), {}
+
+
+class ClipCommand(RawCommand):
+    """The raw command clipped joint by joint to the velocity limits (7) only."""
+
+    name = "clip"
+
+    def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
+        """Joint commands (N, n) [rad/s]: the raw ones clipped to ``[v_min, v_max]``."""
+        lim = batch.limits
+        return np.clip(batch.raw_command(actions), lim.v_min, lim.v_max), {}
+
+
+class RccCommand:
+    r"""The paper's filter (Algorithm 2) on every row of a batch.
+
+    Operational actions ask for the task position one period ahead,
+    ``X_des = x + ẋ·dt``; joint-velocity actions for ``v_des``; hybrid actions
+    for the operational request ``ẋ + J·v_q`` with ``v_q`` in the task's null
+    space (``null_velocity``), so that where nothing binds and every joint
+    has the same room the command is ``v_q + J⁺ẋ``, what the raw arm executes.
+
+    Args:
+        batch: the batch it will filter (its limits and ``dt`` configure the filter).
+        options: keyword arguments of :class:`~rcc_gym.control.RccFilter`.
+    """
+
+    name = "rcc"
+
+    def __init__(self, batch: ArmBatch, **options: Any) -> None:
+        try:
+            self.filter = RccFilter(batch.limits, batch.dt, **options)
+        except TypeError as exc:  # an unknown option name
+            raise InvalidConfigError(f"filter option: {exc}") from exc
+        batch.require_pair_geometry()
+
+    def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
+        """Joint commands (N, n) [rad/s] for validated actions (N, a), and the entries of :data:`FILTER_INFO_KEYS`."""
+        kin = batch.batch_kinematics
+        obstacles = kin.obstacles() if batch.num_pairs else None
+        flt = self.filter
+        if batch.action_type == "joint_velocity":
+            res = flt.joint_velocity(batch.q, batch.v, batch.joint_velocity_request(actions), obstacles)
+        elif batch.action_type == "hybrid":
+            jac = batch.ee_jacobian
+            xdot, v_q = batch.hybrid_request(actions, jac)
+            target = batch.target_one_period_ahead(xdot)
+            res = flt.operational(batch.q, batch.v, jac, target, kin.forward, obstacles, null_velocity=v_q)
+        else:
+            target = batch.target_one_period_ahead(batch.ee_velocity_request(actions))
+            res = flt.operational(batch.q, batch.v, batch.ee_jacobian, target, kin.forward, obstacles)
+        info = {
+            "filter_p": res.p,
+            "filter_braking": np.count_nonzero(res.braking, axis=-1),
+            "filter_triggered": np.count_nonzero(res.triggered, axis=-1),
+            "filter_fallback": res.fallback,
+            "filter_incompatible": res.incompatible,
+        }
+        return res.command, info
+
+
+def make_command(name: str | None, batch: ArmBatch, options: dict[str, Any] | None = None) -> Any:
+    """The batched command maker named ``name`` (``"none"``/``None``, ``"clip"``, ``"rcc"``, ``"intuitive"``)."""
+    options = dict(options or {})
+    if name in (None, "none"):
+        return RawCommand()
+    if name == "clip":
+        if options:
+            raise InvalidConfigError(f"filter_kwargs: the 'clip' filter takes no options, got {sorted(options)}")
+        return ClipCommand()
+    if name == "rcc":
+        return RccCommand(batch, **options)
+    if name == "intuitive":  # the paper's Algorithm 1 strawman
+        cmd = RccCommand(batch, **({"scheme": "algorithm1"} | options))
+        cmd.name = "intuitive"
+        return cmd
+    raise InvalidConfigError(f"safety_filter must be one of ('none', 'clip', 'intuitive', 'rcc'), got {name!r}")
