@@ -464,7 +464,13 @@ class FilterResult:
 
 
 def _flat(x: np.ndarray, batch: tuple[int, ...], size: int, tail: int) -> np.ndarray:
-    """``x`` broadcast to ``batch``, C-contiguous float64, as (size, *tail shape); a view when it can be."""
+    """``x`` broadcast to ``batch`` as (size, *tail shape): a view when it can be.
+
+    One state (``batch == ()``) is given its leading axis as it is; a batch is
+    made C-contiguous float64, so that the compiled loops see few layouts.
+    """
+    if not batch and x.ndim == tail:
+        return x[None]
     lead = x.ndim - tail
     if x.shape[:lead] != batch:
         x = np.broadcast_to(x, batch + x.shape[lead:])
@@ -560,6 +566,7 @@ class RccFilter:
                     self.displaced if operational or self.displaced != "damped_centre" else "centre"
                 ]
                 self._flags[pairs, operational] = np.array(flags, dtype=np.int64)
+        self._joint_shape = (n,)
         self._empty = {"jac": np.zeros((1, 0, n)), "vec": np.zeros((1, 0)), "reach": np.zeros((0, n))}
 
     @property
@@ -578,7 +585,7 @@ class RccFilter:
         jacobian: FloatArray | None,
     ) -> tuple:
         """Allocate every output and run :func:`_prepare_batch` (steps 1-2) on the flattened batch."""
-        n = self.n
+        n = self._joint_shape[0]
         size = math.prod(batch)
         empty = self._empty
         k = 0 if obstacles is None else obstacles.distance.shape[-1]
@@ -664,7 +671,7 @@ class RccFilter:
         size, flags, reals, rows, row_limits, joint_flags, pair_flags = self._prepare(
             q, v_prev, obstacles, batch, jacobian
         )
-        shape = batch + (self.n,)
+        shape = batch + self._joint_shape
         x_b = forward(reals[_Q_B, 0] if not batch else reals[_Q_B].reshape(shape))  # X_b = g(q_b)
         empty = self._empty
         j2, x2, z = empty["jac"], empty["vec"], empty["vec"]
@@ -716,6 +723,15 @@ class RccFilter:
         null_velocity: FloatArray | None = None,
     ) -> tuple[int, ...]:
         """The batch shape every input broadcasts to."""
+        if (
+            q.ndim == 1
+            and (jacobian is None or (jacobian.ndim == 2 and target.ndim == 1))
+            and (obstacles is None or (obstacles.distance.ndim == 1 and obstacles.jacobian.ndim == 3))
+            and (obstacles is None or obstacles.normal.ndim == 2)
+            and secondary is None
+            and null_velocity is None
+        ):
+            return ()  # one state
         batch = q.shape[:-1]
         shapes = []
         if jacobian is not None:
@@ -732,7 +748,7 @@ class RccFilter:
         return batch
 
     def _check_state(self, q: FloatArray, v_prev: FloatArray) -> None:
-        if q.shape[-1:] != (self.n,) or v_prev.shape != q.shape:
+        if q.shape[-1:] != self._joint_shape or v_prev.shape != q.shape:
             raise InvalidStateError(
                 f"q and v_prev must have the same shape (..., {self.n}); got {q.shape} and {v_prev.shape}"
             )
@@ -754,23 +770,17 @@ def _result(
         joint_flags = joint_flags.reshape((3,) + batch + (n,))
         pair_flags = pair_flags.reshape((4,) + batch + (k,))
         state_flags, p = state_flags.reshape((2,) + batch), p.reshape(batch)
-    else:
+    else:  # one state: its own shapes, p and the flags as NumPy scalars
         reals, joint_flags, pair_flags, state_flags, p = (
-            reals[:, 0],
-            joint_flags[:, 0],
-            pair_flags[:, 0],
-            state_flags[:, 0],
-            p[0],
-        )
-    lower, upper, _, v_b0, _, command, v_b = reals
-    braking, passive_j, active_j = joint_flags
-    triggered, _, passive_o, active_o = pair_flags
-    fallback, incompatible = state_flags
+            reals[:, 0], joint_flags[:, 0], pair_flags[:, 0], state_flags[:, 0], p[0]
+        )  # fmt: skip
     result = object.__new__(FilterResult)  # the generated __init__ of a frozen dataclass costs µs per call
     result.__dict__.update(
-        command=command, lower=lower, upper=upper, v_b0=v_b0, v_b=v_b, p=p, braking=braking, triggered=triggered,
-        passive_joints=passive_j, passive_obstacles=passive_o, active_joints=active_j, active_obstacles=active_o,
-        fallback=fallback, incompatible=incompatible, iterations=int(iterations),
+        command=reals[_COMMAND], lower=reals[_LOWER], upper=reals[_UPPER], v_b0=reals[_V_B0], v_b=reals[_V_B], p=p,
+        braking=joint_flags[_BRAKING], triggered=pair_flags[_TRIGGERED], passive_joints=joint_flags[_PASSIVE_J],
+        passive_obstacles=pair_flags[_PASSIVE_O], active_joints=joint_flags[_ACTIVE_J],
+        active_obstacles=pair_flags[_ACTIVE_O], fallback=state_flags[_FALLBACK],
+        incompatible=state_flags[_INCOMPATIBLE], iterations=int(iterations),
     )  # fmt: skip
     return result
 
