@@ -54,11 +54,11 @@ def test_defaults_quoted_in_the_readme_match_the_code():
 
     import rcc_gym  # noqa: F401
     from rcc_gym.control import RccFilter
-    from rcc_gym.envs.reach import ArmReachEnv
+    from rcc_gym.envs.arm_batch import ArmBatch
     from rcc_gym.envs.registration import MAX_EPISODE_STEPS, PAPER_FILTER_OPTIONS
     from rcc_gym.robots.specs import ARM_3R, ARM_7R, ARM_7R_WALL
 
-    env_defaults = inspect.signature(ArmReachEnv).parameters
+    env_defaults = inspect.signature(ArmBatch).parameters  # the task's defaults, written once
     filter_defaults = inspect.signature(RccFilter).parameters
     for page in (README, ENVIRONMENTS):
         assert "0.5 m/s for the 3R, 1 m/s for the 7R" in _flat(page)
@@ -130,9 +130,6 @@ def test_filter_alone_example_keeps_the_limits():
     assert _run_filter_alone()["worst"] <= 1e-9
 
 
-# `import rcc_gym.control` still imports the package's env registration (gymnasium, MuJoCo).
-# The xfail goes once rcc_gym.control is importable without them; strict, so that day it shows.
-@pytest.mark.xfail(strict=True, reason="import rcc_gym.control still pulls in gymnasium and mujoco")
 def test_filter_alone_example_needs_neither_gymnasium_nor_mujoco():
     assert _run_filter_alone()["modules"] == []
 
