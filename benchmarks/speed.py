@@ -3,10 +3,12 @@
     python -m benchmarks.speed [--quick] --out runs/bench.json
 
 (a) filter time per step on the same recorded states of RCC-7R-Wall-v0 (a
-    random operator through the rcc filter) for the rcc filter (compiled
-    steps 3-4, the default, and its NumPy reference), qp and mink: each
-    filter's ``command()`` after ``set_state(q, v)``;
-(b) env steps per second of one env, for each id, raw and filtered;
+    random operator through the rcc filter) for the rcc filter, qp and mink:
+    each filter's ``command()`` after ``set_state(q, v)``;
+(b) env steps per second of one env through ``gym.make`` (its default
+    wrappers), for each id, raw and filtered, against Gymnasium's own
+    ``Reacher-v5`` (MuJoCo dynamics, frame skip 2) in the same interleaving,
+    and the batched env at N = 1 against the single filtered env;
 (c) the batched env (``gym.make_vec(id, N)``) for N = 1 ... 4096 against a
     Python loop of N single filtered envs (N <= 256) and against the floor: the
     bare MuJoCo calls the step needs (``mj_kinematics`` + ``mj_comPos`` +
@@ -39,6 +41,7 @@ from typing import Any
 
 import gymnasium as gym
 import mujoco
+import numba
 import numpy as np
 
 import rcc_gym
@@ -133,6 +136,8 @@ def filter_times(states: list, repeats: int) -> dict[str, Any]:
     if "rcc" in out and "us_per_step" in out["rcc"]:
         for name in wrappers:
             out[name]["ratio_to_rcc"] = out[name]["us_per_step"] / out["rcc"]["us_per_step"]
+        if "qp" in wrappers:
+            out["rcc"]["ratio_to_qp"] = out["rcc"]["us_per_step"] / out["qp"]["us_per_step"]
     return out
 
 
@@ -152,24 +157,48 @@ def _stepper(env: gym.Env, rng: np.random.Generator, steps: int) -> Callable[[],
     return run
 
 
+def _batched_one(env_id: str, rng: np.random.Generator, steps: int) -> Callable[[], int]:
+    """The batched env at N = 1, stepped like a single env (autoreset by the env itself)."""
+    venv = gym.make_vec(env_id, 1, vectorization_mode="vector_entry_point")
+    venv.reset(seed=0)
+    actions = [rng.uniform(-1.0, 1.0, venv.action_space.shape).astype(np.float32) for _ in range(64)]
+
+    def run() -> int:
+        for k in range(steps):
+            venv.step(actions[k % 64])
+        return steps
+
+    return run
+
+
 def single_env_rates(seconds: float, repeats: int) -> dict[str, Any]:
-    variants = {}
+    """Steps/s of one env per id (raw, rcc, rcc with the damped centre, batched N = 1) and of ``Reacher-v5``."""
+    variants: dict[str, Callable[[], int]] = {}
+    reacher = gym.make("Reacher-v5")
+    reacher.reset(seed=0)
+    variants["Reacher-v5"] = _stepper(reacher, np.random.default_rng(0), 50)
     damped = {"filter_kwargs": {"displaced": "damped_centre"}}
     for env_id in IDS:
         for filt, kwargs in (("none", {"safety_filter": None}), ("rcc", {}), ("damped", damped)):
             env = gym.make(env_id, **kwargs)
             env.reset(seed=0)
             variants[f"{env_id}|{filt}"] = _stepper(env, np.random.default_rng(0), 50)
+        variants[f"{env_id}|batched1"] = _batched_one(env_id, np.random.default_rng(0), 50)
     rates = _interleaved(variants, seconds, repeats)
-    out: dict[str, Any] = {}
+    ref = rates["Reacher-v5"]
+    out: dict[str, Any] = {"Reacher-v5": {"steps_per_s": ref}}
     for env_id in IDS:
-        raw, filt, damp = (rates[f"{env_id}|{k}"] for k in ("none", "rcc", "damped"))
+        raw, filt, damp, one = (rates[f"{env_id}|{k}"] for k in ("none", "rcc", "damped", "batched1"))
         out[env_id] = {
             "raw_steps_per_s": raw,
             "rcc_steps_per_s": filt,
             "rcc_damped_centre_steps_per_s": damp,
+            "batched_n1_steps_per_s": one,
             "rcc_slowdown": raw["median"] / filt["median"],
             "damped_centre_cost": filt["median"] / damp["median"],
+            "rcc_over_reacher": filt["median"] / ref["median"],
+            "raw_over_reacher": raw["median"] / ref["median"],
+            "batched_n1_step_time_over_single": filt["median"] / one["median"],
         }
     return out
 
@@ -260,8 +289,7 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
         loop_rate = float("nan")
         for n in sorted(ns):
             venv, batched = _batched(env_id, n, rng)
-            numpy_venv, batched_numpy = _batched(env_id, n, rng)  # a second env: the filter has one backend
-            variants = {"batched": batched, "batched_numpy": batched_numpy, "floor_1_data": _floor(env_id, n, 1, rng)}
+            variants = {"batched": batched, "floor_1_data": _floor(env_id, n, 1, rng)}
             if n <= FLOOR_MAX_DATA:
                 variants["floor_n_data"] = _floor(env_id, n, n, rng)
             if n <= LOOP_MAX_N:
@@ -283,7 +311,6 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
             row["loop_measured_at_N"] = min(n, LOOP_MAX_N)
             rows.append(row)
             venv.close()
-            numpy_venv.close()
             print(f"  {env_id} N={n}: {b:,.0f} env-steps/s", flush=True)
         out[env_id] = rows
     return out
@@ -338,25 +365,33 @@ def memory(n: int, first: int, total: int) -> dict[str, Any]:
 def markdown(results: dict[str, Any]) -> str:
     lines = ["### (a) filter time per step, RCC-7R-Wall-v0, same recorded states", ""]
     lines += ["| filter | µs/step (median) | × rcc |", "|---|---:|---:|"]
+    rcc = results["filters"].get("rcc", {})
     for name, r in results["filters"].items():
         if "skipped" in r:
             lines.append(f"| {name} | skipped: {r['skipped']} | |")
         else:
             lines.append(f"| {name} | {r['us_per_step']:.0f} | {r.get('ratio_to_rcc', float('nan')):.2f} |")
-    lines += ["", "### (b) one env, steps/s", ""]
-    lines += ["| id | raw | rcc | raw/rcc | rcc, damped centre | rcc/damped |", "|---|---:|---:|---:|---:|---:|"]
-    for env_id, r in results["single"].items():
+    if "ratio_to_qp" in rcc:
+        lines.append(f"\nrcc step / qp step: {rcc['ratio_to_qp']:.2f}")
+    single = dict(results["single"])
+    reacher = single.pop("Reacher-v5")["steps_per_s"]["median"]
+    lines += ["", f"### (b) one env through gym.make, steps/s (Reacher-v5 in the same run: {reacher:,.0f})", ""]
+    lines += [
+        "| id | raw | × Reacher | rcc | × Reacher | damped centre | batched N = 1 | N = 1 step time / single |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for env_id, r in single.items():
         raw, filt = r["raw_steps_per_s"]["median"], r["rcc_steps_per_s"]["median"]
-        damp = r["rcc_damped_centre_steps_per_s"]["median"]
+        damp, one = r["rcc_damped_centre_steps_per_s"]["median"], r["batched_n1_steps_per_s"]["median"]
         lines.append(
-            f"| {env_id} | {raw:,.0f} | {filt:,.0f} | {r['rcc_slowdown']:.1f} | {damp:,.0f} "
-            f"| {r['damped_centre_cost']:.2f} |"
+            f"| {env_id} | {raw:,.0f} | {r['raw_over_reacher']:.2f} | {filt:,.0f} | {r['rcc_over_reacher']:.2f} "
+            f"| {damp:,.0f} | {one:,.0f} | {r['batched_n1_step_time_over_single']:.2f} |"
         )
     lines += ["", "### (c) batched env (rcc filter), env-steps/s", ""]
     lines += [
-        "| id | N | batched | batched (2nd env) | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
+        "| id | N | batched | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
         "| batched/floor(1) cost | batched/floor(N) cost | filter µs | MuJoCo µs |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for env_id, rows in results["batched"].items():
         for r in rows:
@@ -369,7 +404,7 @@ def markdown(results: dict[str, Any]) -> str:
                 speed += f" (loop at N={r['loop_measured_at_N']})"
             over_n = f"{r['batched_over_floor_n_data']:.2f}" if "batched_over_floor_n_data" in r else "–"
             lines.append(
-                f"| {env_id} | {r['N']} | {med('batched_env_steps_per_s')} | {med('batched_numpy_env_steps_per_s')} "
+                f"| {env_id} | {r['N']} | {med('batched_env_steps_per_s')} "
                 f"| {med('loop_env_steps_per_s')} | {speed} "
                 f"| {med('floor_1_data_env_steps_per_s')} | {med('floor_n_data_env_steps_per_s')} "
                 f"| {r['batched_over_floor_1_data']:.2f} | {over_n} "
@@ -436,6 +471,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
             "cpus": os.cpu_count(),
             "load_average_at_start": os.getloadavg(),
             "numpy": np.__version__,
+            "numba": numba.__version__,
+            "gymnasium": gym.__version__,
             "mujoco": mujoco.__version__,
             "rcc_gym": rcc_gym.__version__,
         },
