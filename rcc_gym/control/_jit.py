@@ -11,6 +11,10 @@ exceedances use ``inf`` and exact comparisons.
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 import numba as nb
 import numpy as np
 
@@ -18,7 +22,7 @@ JIT = {"cache": True, "nogil": True}
 """Options of every ``njit`` of the package."""
 
 UFUNC = {"cache": True}
-"""Options of every ``vectorize``/``guvectorize`` of the package."""
+"""Options of every ``vectorize``/``guvectorize`` of the package (see :func:`vectorize`, :func:`guvectorize`)."""
 
 
 @nb.njit(**JIT)
@@ -43,3 +47,30 @@ def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - co
             for j in range(b.shape[1]):
                 out[i, j] += aip * b[p, j]
     return out
+
+
+def vectorize(signatures: list[str]) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``numba.vectorize(signatures, cache=True)``, built on the first call rather than at import."""
+    return _lazy(lambda func: nb.vectorize(signatures, **UFUNC)(func))
+
+
+def guvectorize(signatures: list[str], layout: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    """``numba.guvectorize(signatures, layout, cache=True)``, built on the first call rather than at import."""
+    return _lazy(lambda func: nb.guvectorize(signatures, layout, **UFUNC)(func))
+
+
+def _lazy(
+    build: Callable[[Callable[..., Any]], Callable[..., Any]],
+) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
+    def decorate(func: Callable[..., Any]) -> Callable[..., Any]:
+        built: list[Callable[..., Any]] = []
+
+        @functools.wraps(func)
+        def call(*args: Any) -> Any:
+            if not built:
+                built.append(build(func))
+            return built[0](*args)
+
+        return call
+
+    return decorate

@@ -19,7 +19,7 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control._jit import JIT, guvectorize, vectorize
 from rcc_gym.control.limits import FloatArray, JointLimits
 
 PositionForm = Literal["compatible", "intuitive"]
@@ -100,37 +100,35 @@ def max_deceleration_of(v_prev: float, a_min: float, a_max: float, dt: float) ->
 _PAIR = "void(float64, float64, float64, float64, float64[:], float64[:])"
 
 
-@nb.guvectorize([_PAIR], "(),(),(),()->(),()", **UFUNC)
+@guvectorize([_PAIR], "(),(),(),()->(),()")
 def _acceleration(v_prev, a_min, a_max, dt, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     lo[0], hi[0] = acceleration_interval(v_prev, a_min, a_max, dt)
 
 
-@nb.guvectorize([_PAIR], "(),(),(),()->(),()", **UFUNC)
+@guvectorize([_PAIR], "(),(),(),()->(),()")
 def _intuitive(q, q_min, q_max, dt, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     lo[0], hi[0] = intuitive_interval(q, q_min, q_max, dt)
 
 
-@nb.vectorize(["float64(float64, float64, float64, boolean)"], **UFUNC)
+@vectorize(["float64(float64, float64, float64, boolean)"])
 def _compatible_bound(distance, deceleration, dt, plus):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return compatible_bound_of(distance, deceleration, dt, plus)
 
 
-@nb.guvectorize(
+@guvectorize(
     ["void(float64, float64, float64, float64, float64, float64, boolean, float64[:], float64[:])"],
     "(),(),(),(),(),(),()->(),()",
-    **UFUNC,
 )
 def _compatible(q, q_min, q_max, a_min, a_max, dt, plus, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover
     lo[0], hi[0] = compatible_interval(q, q_min, q_max, a_min, a_max, dt, plus)
 
 
-@nb.guvectorize(
+@guvectorize(
     [
         "void(float64, float64, float64, float64, float64, float64, float64, float64, float64, boolean, boolean,"
         " float64[:], float64[:])"
     ],
     "(),(),(),(),(),(),(),(),(),(),()->(),()",
-    **UFUNC,
 )
 def _joint(q, v_prev, q_min, q_max, v_min, v_max, a_min, a_max, dt, compatible, plus, lo, hi):  # noqa: ANN001, ANN202
     lo[0], hi[0] = joint_interval(
@@ -138,7 +136,7 @@ def _joint(q, v_prev, q_min, q_max, v_min, v_max, a_min, a_max, dt, compatible, 
     )  # pragma: no cover
 
 
-@nb.vectorize(["float64(float64, float64, float64, float64)"], **UFUNC)
+@vectorize(["float64(float64, float64, float64, float64)"])
 def _max_deceleration(v_prev, a_min, a_max, dt):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return max_deceleration_of(v_prev, a_min, a_max, dt)
 

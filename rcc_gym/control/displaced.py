@@ -21,7 +21,7 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control._jit import JIT, guvectorize, vectorize
 from rcc_gym.control.ivk import cho_solve, damped_gram_factor, normalise
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.errors import InvalidConfigError
@@ -100,15 +100,14 @@ def damped_centre_into(
 # -- broadcasting wrappers ---------------------------------------------------------------------------
 
 
-@nb.vectorize(["float64(float64, float64, float64, boolean)"], **UFUNC)
+@vectorize(["float64(float64, float64, float64, boolean)"])
 def _displaced(lower, upper, v_dec, centre):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return centre_of(lower, upper) if centre else max_deceleration_point(v_dec, lower, upper)
 
 
-@nb.guvectorize(
+@guvectorize(
     ["void(float64[:], float64[:], float64[:], float64[:, :], float64[:], float64[:], float64, float64[:])"],
     "(n),(n),(n),(m,n),(n),(n),()->(n)",
-    **UFUNC,
 )
 def _damped_centre(lower, upper, v_prev, jac, brake_pos, brake_neg, lam2, out):  # noqa: ANN001, ANN202
     m = jac.shape[0]  # pragma: no cover - compiled

@@ -40,7 +40,7 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control._jit import JIT, guvectorize
 from rcc_gym.control.bounds import PositionForm, UVariant, joint_interval, max_deceleration_of
 from rcc_gym.control.displaced import (
     DISPLACED_CHOICES,
@@ -92,7 +92,7 @@ def saturated_velocity_into(error: np.ndarray, h: float, dt: float, out: np.ndar
         out[i] = error[i] * speed / norm if norm > 0.0 else 0.0
 
 
-@nb.guvectorize(["void(float64[:], float64, float64, float64[:])"], "(m),(),()->(m)", **UFUNC)
+@guvectorize(["void(float64[:], float64, float64, float64[:])"], "(m),(),()->(m)")
 def _saturated(error, h, dt, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     saturated_velocity_into(error, h, dt, out)
 

@@ -26,7 +26,7 @@ from collections.abc import Sequence
 import numba as nb
 import numpy as np
 
-from rcc_gym.control._jit import JIT, UFUNC, matmul, matvec
+from rcc_gym.control._jit import JIT, guvectorize, matmul, matvec
 from rcc_gym.control.limits import FloatArray
 
 Task = tuple[FloatArray, FloatArray]
@@ -199,24 +199,24 @@ def prioritized(
 # -- broadcasting wrappers -----------------------------------------------------------------------
 
 
-@nb.guvectorize(["void(float64[:], float64[:])"], "(n)->(n)", **UFUNC)
+@guvectorize(["void(float64[:], float64[:])"], "(n)->(n)")
 def _normalised(width, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     out[:] = width
     normalise(out)
 
 
-@nb.guvectorize(["void(float64[:, :], float64[:], float64, float64[:, :])"], "(m,n),(n),()->(n,m)", **UFUNC)
+@guvectorize(["void(float64[:, :], float64[:], float64, float64[:, :])"], "(m,n),(n),()->(n,m)")
 def _weighted_pinv(jac, w, damping, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     weighted_pinv_into(jac, w, damping * damping, out, np.empty((jac.shape[0], jac.shape[0] + 1)))
 
 
-@nb.guvectorize(["void(float64[:, :], float64[:], float64, float64[:], float64[:])"], "(m,n),(n),(),(m)->(n)", **UFUNC)
+@guvectorize(["void(float64[:, :], float64[:], float64, float64[:], float64[:])"], "(m,n),(n),(),(m)->(n)")
 def _weighted_solve(jac, w, damping, xdot, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     m = jac.shape[0]
     prioritized(jac, xdot, np.array([0, m]), w, damping * damping, np.empty(0), out, np.empty((m, m + 1)))
 
 
-@nb.guvectorize(["void(float64[:, :], float64[:], float64, float64[:], float64[:])"], "(m,n),(n),(),(n)->(n)", **UFUNC)
+@guvectorize(["void(float64[:, :], float64[:], float64, float64[:], float64[:])"], "(m,n),(n),(),(n)->(n)")
 def _null_space(jac, w, damping, z, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     m = jac.shape[0]
     out[:] = 0.0

@@ -33,7 +33,7 @@ from typing import Literal
 import numba as nb
 import numpy as np
 
-from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control._jit import JIT, guvectorize, vectorize
 from rcc_gym.control.limits import FloatArray, JointLimits
 
 StopTest = Literal["paper", "bound"]
@@ -167,33 +167,29 @@ def brake_interval(
 # -- broadcasting wrappers ---------------------------------------------------------------------------
 
 
-@nb.guvectorize(
+@guvectorize(
     ["void(float64[:, :], float64[:, :, :], float64[:], float64, float64[:, :], float64[:])"],
     "(m,c),(m,c,n),(m),()->(m,n),(m)",
-    **UFUNC,
 )
 def _rows(normal, jacobian, distance, dt, rows, limits):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     obstacle_rows_into(normal, jacobian, distance, dt, rows, limits)
 
 
-@nb.vectorize(["float64(float64, float64, float64, float64)"], **UFUNC)
+@vectorize(["float64(float64, float64, float64, float64)"])
 def _braking_displacement(v, a_min, a_max, dt):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return braking_displacement_of(v, a_min, a_max, dt)
 
 
-@nb.guvectorize(
+@guvectorize(
     ["void(float64[:, :], float64[:], float64[:], float64[:], float64[:], float64, float64[:])"],
     "(m,n),(n),(n),(n),(n),()->(m)",
-    **UFUNC,
 )
 def _travel(reach, lower, upper, a_min, a_max, dt, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     stop_travel_bound_into(reach, lower, upper, a_min, a_max, dt, np.empty(lower.size), out)
 
 
-@nb.guvectorize(
-    ["void(float64, float64, boolean, float64, float64, boolean, float64[:], float64[:])"],
-    "(),(),(),(),(),()->(),()",
-    **UFUNC,
+@guvectorize(
+    ["void(float64, float64, boolean, float64, float64, boolean, float64[:], float64[:])"], "(),(),(),(),(),()->(),()"
 )
 def _brake(lower, upper, braking, v_prev, v_dec, pin, lo, hi):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     lo[0], hi[0] = brake_interval(lower, upper, braking, v_prev, v_dec, pin)

@@ -14,7 +14,7 @@ from __future__ import annotations
 import numba as nb
 import numpy as np
 
-from rcc_gym.control._jit import JIT, UFUNC
+from rcc_gym.control._jit import JIT, guvectorize, vectorize
 from rcc_gym.control.limits import FloatArray
 
 # -- one state, compiled ----------------------------------------------------------------------------
@@ -98,22 +98,22 @@ def command_of(v_b0: float, p: float, v_b: float) -> float:  # pragma: no cover 
 # -- broadcasting wrappers ---------------------------------------------------------------------------
 
 
-@nb.vectorize(["float64(float64, float64)"], **UFUNC)
+@vectorize(["float64(float64, float64)"])
 def _exceedance(row_velocity, row_room):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return exceedance_of(row_velocity, row_room)
 
 
-@nb.vectorize(["float64(float64, float64, float64)"], **UFUNC)
+@vectorize(["float64(float64, float64, float64)"])
 def _box_exceedance(v_b, room_up, room_down):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return box_exceedance_of(v_b, room_up, room_down)
 
 
-@nb.guvectorize(["void(float64[:], float64[:])"], "(k)->()", **UFUNC)
+@guvectorize(["void(float64[:], float64[:])"], "(k)->()")
 def _scale_factor(ex, out):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     out[0] = scale_factor_of(ex)
 
 
-@nb.vectorize(["float64(float64, float64, float64)"], **UFUNC)
+@vectorize(["float64(float64, float64, float64)"])
 def _command(v_b0, p, v_b):  # noqa: ANN001, ANN202  # pragma: no cover - compiled
     return command_of(v_b0, p, v_b)
 
