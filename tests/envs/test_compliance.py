@@ -7,6 +7,12 @@ against ``env.unwrapped.limits`` (tolerances in :mod:`tests.envs.helpers`:
 1e-9 rad, 1e-9 rad/s, 1e-9 rad/s per step of velocity change, 0 m of
 penetration). The same scenarios without the filter, or with naive clipping,
 do break the limits: the checks can fail.
+
+These checks are stricter than the env's counters and only one way round (every
+step the env counts is found here). That the counters equal an exact recount,
+both ways and at the thresholds, is :mod:`tests.envs.test_counters`; that the stop
+bound keeps its margin, not only the arm out of the wall, is
+:mod:`tests.envs.test_stop_margin`.
 """
 
 from __future__ import annotations
