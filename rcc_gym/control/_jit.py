@@ -7,12 +7,19 @@ compiled loop), and :class:`~rcc_gym.control.RccFilter` calls it from one
 compiled loop over the batch. ``cache=True`` keeps the machine code next to
 the sources (compiled once after an install); no ``fastmath``: the
 exceedances use ``inf`` and exact comparisons.
+
+numba keys a cached function on its own source file only, so a loop of
+``filter.py`` that calls a function of ``bounds.py`` would keep the machine
+code of an older ``bounds.py``; :func:`refresh_cache` drops the package's
+cache whenever any of its sources changed.
 """
 
 from __future__ import annotations
 
 import functools
+import hashlib
 from collections.abc import Callable
+from pathlib import Path
 from typing import Any
 
 import numba as nb
@@ -74,3 +81,29 @@ def _lazy(
         return call
 
     return decorate
+
+
+def refresh_cache(dispatcher: Any) -> None:
+    """Delete the package's numba cache files if the sources of ``rcc_gym/control`` changed since they were written.
+
+    ``dispatcher`` is any cached function of the package: its cache directory
+    is the package's own (next to the sources, or under ``NUMBA_CACHE_DIR``). A
+    digest of the sources is kept there; nothing happens while it matches,
+    and any error (a read-only directory) leaves the cache as it is.
+    """
+    try:
+        directory = Path(dispatcher._cache._cache_path)
+        sources = sorted(Path(__file__).parent.glob("*.py"))
+        digest = hashlib.sha256(b"".join(p.read_bytes() for p in sources)).hexdigest()
+        stamp = directory / "rcc_gym_control.sources"
+        if stamp.is_file() and stamp.read_text() == digest:
+            return
+        for path in directory.glob("*.nb[ic]"):  # the directory holds this package's cache only
+            path.unlink(missing_ok=True)
+        directory.mkdir(parents=True, exist_ok=True)
+        stamp.write_text(digest)
+    except (AttributeError, OSError):
+        return
+
+
+refresh_cache(matvec)
