@@ -556,7 +556,7 @@ class RccFilter:
         stop = (_PAPER if self.stop_test == "paper" else _BOUND) if displaced else _NO_STOP
         choice = {"centre": _CENTRE, "max_deceleration": _MAX_DECELERATION, "damped_centre": _DAMPED_CENTRE}
         base = [self.position_form == "compatible", self.variant == "U+", displaced, 0, 0, self.law == "passive"]
-        self._flags: dict[tuple[bool, bool], np.ndarray] = {}  # (obstacles?, operational?) -> flags
+        self._flags: dict[tuple[bool, bool], tuple[np.ndarray, int, bool]] = {}  # (pairs?, operational?) -> flags
         for pairs in (False, True):
             for operational in (False, True):
                 flags = list(base)
@@ -565,9 +565,10 @@ class RccFilter:
                 flags[_CHOICE] = choice[
                     self.displaced if operational or self.displaced != "damped_centre" else "centre"
                 ]
-                self._flags[pairs, operational] = np.array(flags, dtype=np.int64)
+                packed = np.array(flags, dtype=np.int64)
+                self._flags[pairs, operational] = packed, flags[_STOP], flags[_CHOICE] == _DAMPED_CENTRE
         self._joint_shape = (n,)
-        self._empty = {"jac": np.zeros((1, 0, n)), "vec": np.zeros((1, 0)), "reach": np.zeros((0, n))}
+        self._no_jac, self._no_vec, self._no_reach = np.zeros((1, 0, n)), np.zeros((1, 0)), np.zeros((0, n))
 
     @property
     def n(self) -> int:
@@ -587,25 +588,24 @@ class RccFilter:
         """Allocate every output and run :func:`_prepare_batch` (steps 1-2) on the flattened batch."""
         n = self._joint_shape[0]
         size = math.prod(batch)
-        empty = self._empty
         k = 0 if obstacles is None else obstacles.distance.shape[-1]
-        flags = self._flags[k > 0, jacobian is not None]
-        reach = empty["reach"]
+        flags, stop, damped = self._flags[k > 0, jacobian is not None]
+        reach = self._no_reach
         if k:
             distance = _flat(obstacles.distance, batch, size, 1)
             normal = _flat(obstacles.normal, batch, size, 2)
             point_jac = _flat(obstacles.jacobian, batch, size, 3)
             d_stop = distance
-            if flags[_STOP] == _PAPER:
+            if stop == _PAPER:
                 d_stop = _flat(paper_stop_distance(obstacles, q, v_prev, self.limits, self.dt), batch, size, 1)
-            elif flags[_STOP] == _BOUND:
+            elif stop == _BOUND:
                 if obstacles.reach is None:
                     raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
                 reach = np.ascontiguousarray(obstacles.reach, dtype=np.float64)
         else:
             distance = d_stop = np.empty((size, 0))
             normal, point_jac = np.empty((size, 0, 3)), np.empty((size, 0, 3, n))
-        jac = _flat(jacobian, batch, size, 2) if flags[_CHOICE] == _DAMPED_CENTRE else empty["jac"]
+        jac = _flat(jacobian, batch, size, 2) if damped else self._no_jac
         reals = np.empty((7, size, n))
         rows, row_limits = np.empty((size, k, n)), np.empty((size, k))
         joint_flags, pair_flags = np.empty((3, size, n), dtype=bool), np.empty((4, size, k), dtype=bool)
@@ -671,12 +671,10 @@ class RccFilter:
         size, flags, reals, rows, row_limits, joint_flags, pair_flags = self._prepare(
             q, v_prev, obstacles, batch, jacobian
         )
-        shape = batch + self._joint_shape
-        x_b = forward(reals[_Q_B, 0] if not batch else reals[_Q_B].reshape(shape))  # X_b = g(q_b)
-        empty = self._empty
-        j2, x2, z = empty["jac"], empty["vec"], empty["vec"]
+        x_b = forward(reals[_Q_B, 0] if not batch else reals[_Q_B].reshape(batch + self._joint_shape))  # g(q_b)
+        j2, x2, z = self._no_jac, self._no_vec, self._no_vec
         if secondary is not None or null_velocity is not None:
-            v_b0 = reals[_V_B0].reshape(shape)
+            v_b0 = reals[_V_B0].reshape(batch + self._joint_shape)
             if secondary is not None:
                 j2 = np.asarray(secondary[0])
                 x2 = _flat(secondary[1] - (j2 @ v_b0[..., None])[..., 0], batch, size, 1)  # counted from q_b
