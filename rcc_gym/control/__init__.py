@@ -1,9 +1,10 @@
-"""The paper's control law, robot-agnostic: numpy only, no gymnasium, no MuJoCo.
+"""The paper's control law, robot-agnostic: NumPy and numba only, no gymnasium, no MuJoCo.
 
 Sections II (compatible constraints) and III (displaced configuration) of
 "Constraints Compliant Control: constraints compatibility and the displaced
-configuration approach". Every function broadcasts over leading batch
-dimensions: joint vectors have shape (..., n).
+configuration approach". Each equation is one numba-compiled function of one
+state, in the module of its section; every public function broadcasts it over
+leading batch dimensions: joint vectors have shape (..., n).
 """
 
 from rcc_gym.control.bounds import (
