@@ -411,7 +411,7 @@ def evaluate_batched(
         success = info["is_success"]
         successes += success.tolist()
         distances += info["distance"].tolist()
-        at_limit += int(np.count_nonzero(~success & at_a_limit(batched.q, batched.arm.limits)))
+        at_limit += int(np.count_nonzero(~success & at_a_limit(batched.q, batched.limits)))
     rate = float(np.mean(successes))
     return {
         "episodes": episodes,

@@ -99,7 +99,6 @@ def test_training_recipe_quoted_in_the_readme_is_the_file():
     assert "The learning rate decays linearly from 3e-4 to 0" in recipe
     assert "1 on the reach tasks, 0.1 at the wall" in recipe
     assert 'filter_kwargs={"displaced": "damped_centre"}' in recipe
-    assert '`RccFilter(..., backend="numpy")`' in README
 
 
 # -- "The filter alone": rcc_gym.control with arrays in, a command out -------------------------------

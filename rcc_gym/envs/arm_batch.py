@@ -180,12 +180,12 @@ class ArmBatch:
         if arr.shape != shape:
             raise InvalidActionError(f"{name} must have shape {shape} ({self.action_type}), got {arr.shape}")
         arr = arr.astype(np.float64)  # a copy: the caller's array is never edited
-        if not np.isfinite(arr).all():
+        if not _clip_unit_if_finite(arr.reshape(-1)):
             if arr.ndim == 2:
                 bad = np.flatnonzero(~np.isfinite(arr).all(axis=-1)).tolist()
                 raise InvalidActionError(f"{name} must be finite; rows {bad} are not")
             raise InvalidActionError(f"{name} must be finite, got {arr}")
-        return np.clip(arr, -1.0, 1.0, out=arr)
+        return arr
 
     def joint_velocity_request(self, action: FloatArray) -> FloatArray:
         """Joint velocity [rad/s] asked by a joint-velocity action in [-1, 1] (broadcasts over (..., n))."""
@@ -218,20 +218,19 @@ class ArmBatch:
             return raw_operational_command(jacobian, self.ee_velocity_request(ee)) + self.joint_velocity_request(joints)
         return raw_operational_command(jacobian, self.ee_velocity_request(action))
 
-    def target_one_period_ahead(self, xdot: FloatArray) -> FloatArray:
-        """Task position [m] one period ahead of each end effector at velocity ``xdot`` (N, m) [m/s]."""
-        return self.batch_kinematics.ee_position + xdot * self.dt
-
     # -- one step ----------------------------------------------------------------------------
 
-    def execute(self, command: FloatArray, rows: np.ndarray | None = None) -> tuple[FloatArray, FloatArray, np.ndarray]:
+    def execute(
+        self, command: FloatArray, rows: np.ndarray | None = None
+    ) -> tuple[FloatArray, FloatArray, np.ndarray, FloatArray]:
         """Execute the joint commands ``command`` (N, n) [rad/s] for one period (27) and account for them.
 
         ``rows``: a bool mask (N,) of the rows that step (all by default); the
         others keep their state and get zero costs and rewards. Returns
-        ``(costs (N, 4), rewards (N,), terminated (N,))``; the costs are those
-        of the executed motion, checked against the limits with
-        :data:`VIOLATION_TOLERANCE`, and are added to :attr:`totals`.
+        ``(costs (N, 4), rewards (N,), terminated (N,), distance (N,))``, the
+        last the distance [m] from each end effector to its target after the
+        step; the costs are those of the executed motion, checked against the
+        limits with :data:`VIOLATION_TOLERANCE`, and are added to :attr:`totals`.
         """
         everyone = rows is None or bool(rows.all())
         shaping = self.joint_shaping
@@ -261,13 +260,13 @@ class ArmBatch:
             reward[~rows] = 0.0
             terminated &= rows
         self.totals += costs
-        return costs, reward, terminated
+        return costs, reward, terminated, distance
 
     def observations(self) -> np.ndarray:
         """``[q, v, x, x*, x* - x]`` of every row, float32 (N, 2n + 3m), clipped to the observation bounds."""
-        x = self.batch_kinematics.ee_position
-        obs = np.concatenate([self.q, self.v, x, self.target, self.target - x], axis=-1).astype(np.float32)
-        return np.clip(obs, -self.obs_bound, self.obs_bound, out=obs)
+        obs = np.empty((self.num_rows, self.obs_bound.size), dtype=np.float32)
+        _observe(self.q, self.v, self.batch_kinematics.ee_position, self.target, self.obs_bound, obs)
+        return obs
 
     # -- state -------------------------------------------------------------------------------
 
@@ -374,6 +373,35 @@ def _integrate_and_check(
 
 
 _NO_PAIRS = np.zeros((0, 0))
+
+
+@nb.njit(cache=True, nogil=True)
+def _clip_unit_if_finite(x: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Clip ``x`` (flat) to [-1, 1] in place and return True; False, untouched, if an entry is not finite."""
+    for i in range(x.size):
+        if not np.isfinite(x[i]):
+            return False
+    for i in range(x.size):
+        x[i] = min(max(x[i], -1.0), 1.0)
+    return True
+
+
+@nb.njit(cache=True, nogil=True)
+def _observe(
+    q: np.ndarray, v: np.ndarray, ee: np.ndarray, target: np.ndarray, bound: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Rows ``[q, v, x, x*, x* - x]`` into ``out`` (float32), each entry clipped to ``±bound``."""
+    n, m = q.shape[1], ee.shape[1]
+    for b in range(q.shape[0]):
+        for i in range(n):
+            out[b, i] = q[b, i]
+            out[b, n + i] = v[b, i]
+        for k in range(m):
+            out[b, 2 * n + k] = ee[b, k]
+            out[b, 2 * n + m + k] = target[b, k]
+            out[b, 2 * n + 2 * m + k] = target[b, k] - ee[b, k]
+        for i in range(out.shape[1]):
+            out[b, i] = min(max(out[b, i], -bound[i]), bound[i])
 
 
 @nb.njit(cache=True, nogil=True)

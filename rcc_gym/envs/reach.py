@@ -251,8 +251,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         v = np.array(v, dtype=np.float64)
         if v.shape != (self.n,) or not np.isfinite(v).all():
             raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}")
-        costs, reward, terminated = self.batch.execute(v[None])
-        info = self._info(costs[0])
+        costs, reward, terminated, distance = self.batch.execute(v[None])
+        info = self._info(costs[0], float(distance[0]))
         if self.batch.num_pairs:
             info["min_obstacle_distance"] = float(self.batch.batch_kinematics.distance[0].min())
         if self.render_mode == "human":
@@ -347,8 +347,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def _observation(self) -> np.ndarray:
         return self.batch.observations()[0]
 
-    def _info(self, costs: FloatArray) -> dict[str, Any]:
-        distance = float(self.batch.distances()[0])
+    def _info(self, costs: FloatArray, distance: float | None = None) -> dict[str, Any]:
+        if distance is None:
+            distance = float(self.batch.distances()[0])
         c = costs.tolist()
         totals = self.batch.totals[0].tolist()
         info: dict[str, Any] = {"distance": distance, "is_success": distance < self.success_radius}

@@ -319,7 +319,7 @@ class ArmReachVectorEnv(VectorEnv):
         if not np.isfinite(command).all():
             raise InvalidActionError("the joint command is not finite")  # never from the filter
         mid = time.perf_counter()
-        costs, rewards, terminated = b.execute(command, None if not resetting.any() else stepping)
+        costs, rewards, terminated, distance = b.execute(command, None if not resetting.any() else stepping)
         self.timings["kinematics"] += time.perf_counter() - mid
         self.timings["filter"] += mid - start
         self.timings["steps"] += 1
@@ -335,7 +335,7 @@ class ArmReachVectorEnv(VectorEnv):
 
         if resetting.any():  # NEXT_STEP: these envs reset instead of stepping
             self._reset_envs(np.flatnonzero(resetting), [None] * int(resetting.sum()), {})
-        distance = b.distances()
+            distance = b.distances()
         everyone = np.ones(big_n, dtype=bool)
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = b.observations()

@@ -295,6 +295,7 @@ class BatchKinematics:
         self._views: list[list[tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]]] | None = None
         self._obstacle_centre = np.zeros((p, 3))
         self._local_stale = True
+        self._first_row_obstacles: Obstacles | None = None
         if p:
             mujoco.mj_kinematics(model, self.data)
             self._obstacle_centre = self.data.geom_xpos[kinematics.pairs[:, 1]].copy()  # static geoms
@@ -335,12 +336,8 @@ class BatchKinematics:
         if need_jac:
             np.take(jacs[:, :, : self.n], self._axes, axis=1, out=self.ee_jacobian)
         if need_pairs:
-            sel = slice(None) if rows is self._all else np.asarray(rows)
-            self._normal[sel] = pair_normals(self.distance[sel], self._fromto[sel], self._obstacle_centre)
-            b = self._bodies
-            self._local[sel] = points_in_body_frames(
-                self._fromto[sel, :, :3], self._xpos[sel][:, b], self._xmat[sel][:, b]
-            )
+            _pair_normals_into(self.distance, self._fromto, self._obstacle_centre, self._normal)
+            self._local_stale = True
 
     def forward(self, q: FloatArray) -> FloatArray:
         """End-effector task coordinates at other configurations ``q`` (N, n) [rad], (N, m) [m]."""
@@ -378,6 +375,26 @@ class BatchKinematics:
             self.positions_at,
             self.kinematics.reach,
         )
+
+    def first_row_obstacles(self) -> Obstacles:
+        """:meth:`obstacles` of row 0 alone, unbatched (shapes (p,), (p, 3), ...): views, built once."""
+        if self._first_row_obstacles is None:
+            self._first_row_obstacles = Obstacles(
+                self.distance[0],
+                self._normal[0],
+                self._pjac[0, ..., : self.n],
+                self._fromto[0, :, :3],
+                self._first_row_positions_at,
+                self.kinematics.reach,
+            )
+        return self._first_row_obstacles
+
+    def forward_first_row(self, q: FloatArray) -> FloatArray:
+        """:meth:`forward` of one configuration ``q`` (n,) [rad], (m,) [m]."""
+        return self.forward(q[None])[0]
+
+    def _first_row_positions_at(self, q: FloatArray) -> FloatArray:
+        return self.positions_at(q[None])[0]
 
     def _pair_views(self) -> list[list[tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]]]:
         """Per row and pair: the geoms, the body, and the views MuJoCo writes ``fromto`` and ``J_p(A)`` into."""

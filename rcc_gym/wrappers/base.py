@@ -70,8 +70,7 @@ class BatchedCommandFilter(CommandFilter):
         self.maker = maker
 
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
-        v, info = self.maker.command(self.arm.batch, action[None])
-        return v[0], {key: value[0].item() for key, value in info.items()}
+        return self.maker.command_one(self.arm.batch, action)
 
 
 class ClipFilter(BatchedCommandFilter):

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from rcc_gym.control import RccFilter
+from rcc_gym.control import FilterResult, Obstacles, RccFilter
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.envs.arm_batch import ArmBatch
 from rcc_gym.errors import InvalidConfigError
@@ -27,7 +27,22 @@ FILTER_INFO_KEYS = ("filter_p", "filter_braking", "filter_triggered", "filter_fa
 """The info entries of :class:`RccCommand`, in order."""
 
 
-class RawCommand:
+class BatchCommand:
+    """What every command maker offers: :meth:`command` for N rows, :meth:`command_one` for a batch of one."""
+
+    name = "base"
+
+    def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
+        """Joint commands (N, n) [rad/s] for validated actions (N, a), and info entries of shape (N,)."""
+        raise NotImplementedError
+
+    def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
+        """The command (n,) [rad/s] of a batch of one for a validated action (a,), info entries as Python scalars."""
+        v, info = self.command(batch, action[None])
+        return v[0], {key: value[0].item() for key, value in info.items()}
+
+
+class RawCommand(BatchCommand):
     """The raw arm: ``v = Jᵀ(JJᵀ + λ²I)⁻¹ẋ`` for operational actions, the scaled action for joint ones."""
 
     name = "none"
@@ -48,7 +63,7 @@ class ClipCommand(RawCommand):
         return np.clip(batch.raw_command(actions), lim.v_min, lim.v_max), {}
 
 
-class RccCommand:
+class RccCommand(BatchCommand):
     r"""The paper's filter (Algorithm 2) on every row of a batch.
 
     Operational actions ask for the task position one period ahead,
@@ -73,30 +88,57 @@ class RccCommand:
 
     def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
         """Joint commands (N, n) [rad/s] for validated actions (N, a), and the entries of :data:`FILTER_INFO_KEYS`."""
+        if batch.num_rows == 1:
+            v, one = self.command_one(batch, actions[0])
+            return v[None], {key: np.array([value]) for key, value in one.items()}
         kin = batch.batch_kinematics
-        obstacles = kin.obstacles() if batch.num_pairs else None
-        flt = self.filter
-        if batch.action_type == "joint_velocity":
-            res = flt.joint_velocity(batch.q, batch.v, batch.joint_velocity_request(actions), obstacles)
-        elif batch.action_type == "hybrid":
-            jac = batch.ee_jacobian
-            xdot, v_q = batch.hybrid_request(actions, jac)
-            target = batch.target_one_period_ahead(xdot)
-            res = flt.operational(batch.q, batch.v, jac, target, kin.forward, obstacles, null_velocity=v_q)
-        else:
-            target = batch.target_one_period_ahead(batch.ee_velocity_request(actions))
-            res = flt.operational(batch.q, batch.v, batch.ee_jacobian, target, kin.forward, obstacles)
+        state = (batch.q, batch.v, batch.ee_jacobian, batch.ee_position, kin.forward)
+        res = self._filter(batch, actions, *state, kin.obstacles() if batch.num_pairs else None)
         info = {
             "filter_p": res.p,
-            "filter_braking": np.count_nonzero(res.braking, axis=-1),
-            "filter_triggered": np.count_nonzero(res.triggered, axis=-1),
+            "filter_braking": res.braking.sum(axis=-1),
+            "filter_triggered": res.triggered.sum(axis=-1),
             "filter_fallback": res.fallback,
             "filter_incompatible": res.incompatible,
         }
         return res.command, info
 
+    def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
+        """The command (n,) of a batch of one: the filter's unbatched path, without the batch bookkeeping."""
+        kin = batch.batch_kinematics
+        state = (batch.q[0], batch.v[0], batch.ee_jacobian[0], batch.ee_position[0], kin.forward_first_row)
+        res = self._filter(batch, action, *state, kin.first_row_obstacles() if batch.num_pairs else None)
+        info = {
+            "filter_p": float(res.p),
+            "filter_braking": int(np.count_nonzero(res.braking)),
+            "filter_triggered": int(np.count_nonzero(res.triggered)),
+            "filter_fallback": bool(res.fallback),
+            "filter_incompatible": bool(res.incompatible),
+        }
+        return res.command, info
 
-def make_command(name: str | None, batch: ArmBatch, options: dict[str, Any] | None = None) -> Any:
+    def _filter(
+        self,
+        batch: ArmBatch,
+        actions: FloatArray,
+        q: FloatArray,
+        v: FloatArray,
+        jacobian: FloatArray,
+        ee: FloatArray,
+        forward: Any,
+        obstacles: Obstacles | None,
+    ) -> FilterResult:
+        """The filter on one state or a batch of them (shapes (..., n)), for the batch's action type."""
+        flt = self.filter
+        if batch.action_type == "joint_velocity":
+            return flt.joint_velocity(q, v, batch.joint_velocity_request(actions), obstacles)
+        if batch.action_type == "hybrid":
+            xdot, v_q = batch.hybrid_request(actions, jacobian)
+            return flt.operational(q, v, jacobian, ee + xdot * batch.dt, forward, obstacles, null_velocity=v_q)
+        return flt.operational(q, v, jacobian, ee + batch.ee_velocity_request(actions) * batch.dt, forward, obstacles)
+
+
+def make_command(name: str | None, batch: ArmBatch, options: dict[str, Any] | None = None) -> BatchCommand:
     """The batched command maker named ``name`` (``"none"``/``None``, ``"clip"``, ``"rcc"``, ``"intuitive"``)."""
     options = dict(options or {})
     if name in (None, "none"):

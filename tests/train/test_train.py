@@ -317,8 +317,8 @@ def test_normalized_run_carries_its_observation_scaling_and_filter_options(
         return real_agent(name, *args, **kwargs)
 
     monkeypatch.setattr(evaluation, "make_agent", counted)
-    row = evaluation.evaluate(ENV, "rcc", str(tmp_path / "model.zip"), 2, filter_kwargs={"backend": "numpy"})
-    assert made[0]["filter_kwargs"] == {"displaced": "damped_centre", "backend": "numpy"}  # merged key by key
+    row = evaluation.evaluate(ENV, "rcc", str(tmp_path / "model.zip"), 2, filter_kwargs={"h": 5.0})
+    assert made[0]["filter_kwargs"] == {"displaced": "damped_centre", "h": 5.0}  # merged key by key
     assert loads == [str(tmp_path / "model.zip")] and row["episodes"] == 2  # the policy is loaded once
 
 
