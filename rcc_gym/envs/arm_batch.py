@@ -343,13 +343,14 @@ def _integrate_and_check(
     q_next: np.ndarray,
     v_next: np.ndarray,
     costs: np.ndarray,
-) -> None:  # pragma: no cover - compiled
+) -> bool:  # pragma: no cover - compiled
     """The discrete model (27) and the position, velocity and acceleration checks, row by row.
 
     For the rows in ``stepping``: ``q_next = q + command·dt``, ``v_next =
     command``, and ``costs[:, 0:3]`` = 1 where ``q_next``, ``command`` or
     ``(command - v)/dt`` leaves ``[bounds[0, k] - slack[k], bounds[1, k] + slack[k]]``
-    on some joint. The other rows keep their state and zero costs.
+    on some joint. The other rows keep their state and zero costs. Returns
+    False, as soon as it meets one, if a stepping row's command is not finite.
     """
     for b in range(q.shape[0]):
         if not stepping[b]:
@@ -359,6 +360,8 @@ def _integrate_and_check(
         pos = vel = acc = 0.0
         for i in range(q.shape[1]):
             c = command[b, i]
+            if not np.isfinite(c):
+                return False
             x = q[b, i] + c * dt
             a = (c - v[b, i]) / dt
             q_next[b, i] = x
@@ -370,6 +373,7 @@ def _integrate_and_check(
             if a < bounds[0, 2, i] - slack[2] or a > bounds[1, 2, i] + slack[2]:
                 acc = 1.0
         costs[b, 0], costs[b, 1], costs[b, 2] = pos, vel, acc
+    return True
 
 
 _NO_PAIRS = np.zeros((0, 0))

@@ -249,9 +249,12 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def execute(self, v: FloatArray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Execute the joint-velocity command ``v`` [rad/s] for one period and account for it."""
         v = np.array(v, dtype=np.float64)
-        if v.shape != (self.n,) or not np.isfinite(v).all():
+        if v.shape != (self.n,):
             raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}")
-        costs, reward, terminated, distance = self.batch.execute(v[None])
+        try:
+            costs, reward, terminated, distance = self.batch.execute(v[None])
+        except InvalidActionError:
+            raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}") from None
         info = self._info(costs[0], float(distance[0]))
         if self.batch.num_pairs:
             info["min_obstacle_distance"] = float(self.batch.batch_kinematics.distance[0].min())

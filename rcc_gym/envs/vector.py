@@ -46,7 +46,7 @@ from gymnasium.vector.utils import batch_space
 
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.envs.arm_batch import COST_KINDS, ArmBatch
-from rcc_gym.errors import InvalidActionError, InvalidConfigError
+from rcc_gym.errors import InvalidConfigError
 
 BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
 """Filters that :class:`ArmReachVectorEnv` runs batched."""
@@ -54,6 +54,12 @@ BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
 Seeds = int | Sequence[int | None] | None
 
 _RENDER_KWARGS = ("render_mode", "width", "height")
+_COST_KEYS = tuple(f"cost_{kind}" for kind in COST_KINDS)
+_TOTAL_KEYS = tuple(f"episode_cost_{kind}" for kind in COST_KINDS)
+_MASK_KEYS = {
+    key: f"_{key}"
+    for key in ("distance", "is_success", "cost", "episode_cost", "min_obstacle_distance", *_COST_KEYS, *_TOTAL_KEYS)
+}
 
 
 @dataclass(frozen=True)
@@ -173,6 +179,7 @@ class ArmReachVectorEnv(VectorEnv):
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._rng_seeds: list[int | None] = [None] * self.num_envs
         self._has_reset = False
+        self._everyone = np.ones(self.num_envs, dtype=bool)
         self.timings = {"filter": 0.0, "kinematics": 0.0, "steps": 0}
 
     # -- the state: the batch's -----------------------------------------------------------
@@ -316,15 +323,16 @@ class ArmReachVectorEnv(VectorEnv):
 
         start = time.perf_counter()
         command, filter_info = self.maker.command(b, act)
-        if not np.isfinite(command).all():
-            raise InvalidActionError("the joint command is not finite")  # never from the filter
         mid = time.perf_counter()
         costs, rewards, terminated, distance = b.execute(command, None if not resetting.any() else stepping)
         self.timings["kinematics"] += time.perf_counter() - mid
         self.timings["filter"] += mid - start
         self.timings["steps"] += 1
 
-        self._elapsed[stepping] += 1
+        if resetting.any():
+            self._elapsed[stepping] += 1
+        else:
+            self._elapsed += 1
         truncated = np.zeros(big_n, dtype=bool)
         if self.max_episode_steps is not None:
             truncated = stepping & (self._elapsed >= self.max_episode_steps)
@@ -336,7 +344,7 @@ class ArmReachVectorEnv(VectorEnv):
         if resetting.any():  # NEXT_STEP: these envs reset instead of stepping
             self._reset_envs(np.flatnonzero(resetting), [None] * int(resetting.sum()), {})
             distance = b.distances()
-        everyone = np.ones(big_n, dtype=bool)
+        everyone = self._everyone
         if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
             final_obs = b.observations()
             final_info = self._infos(done, costs, distance, extra)
@@ -378,28 +386,32 @@ class ArmReachVectorEnv(VectorEnv):
         belongs to the envs in ``extra_envs``.
         """
         infos: dict[str, Any] = {}
+        big_n = self.num_envs
 
-        def put(key: str, values: np.ndarray, where: np.ndarray) -> None:
-            if where.all():
-                infos[key], infos[f"_{key}"] = values.copy(), where.copy()
-                return
+        def put(entries: list[tuple[str, np.ndarray]], where: np.ndarray) -> None:
             if not where.any():
-                return  # no env reports this key (e.g. every env was reset)
-            arr = np.zeros(self.num_envs, dtype=values.dtype)
-            arr[where] = values[where]
-            infos[key], infos[f"_{key}"] = arr, where.copy()
+                return  # no env reports these keys (e.g. every env was reset)
+            mask = where.copy()  # one mask array for the keys of one group
+            if where.all():
+                for key, values in entries:
+                    infos[key] = values
+                    infos[_MASK_KEYS.get(key) or f"_{key}"] = mask
+                return
+            for key, values in entries:
+                arr = np.zeros(big_n, dtype=values.dtype)
+                arr[where] = values[where]
+                infos[key] = arr
+                infos[_MASK_KEYS.get(key) or f"_{key}"] = mask
 
-        totals = self.batch.totals
-        put("distance", distance, envs)
-        put("is_success", distance < self.batch.success_radius, envs)
-        put("cost", costs[:, 0] + costs[:, 1] + costs[:, 2] + costs[:, 3], envs)
-        for k, kind in enumerate(COST_KINDS):
-            put(f"cost_{kind}", costs[:, k], envs)
-        put("episode_cost", totals[:, 0] + totals[:, 1] + totals[:, 2] + totals[:, 3], envs)
-        for k, kind in enumerate(COST_KINDS):
-            put(f"episode_cost_{kind}", totals[:, k], envs)
-        for key, values in (extra or {}).items():
-            put(key, values, envs if extra_envs is None else extra_envs)
+        costs_t, totals_t = costs.T.copy(), self.batch.totals.T.copy()  # (4, N): each row one key's values
+        entries = [("distance", distance.copy()), ("is_success", distance < self.batch.success_radius)]
+        entries.append(("cost", costs_t.sum(axis=0)))
+        entries += zip(_COST_KEYS, costs_t, strict=True)
+        entries.append(("episode_cost", totals_t.sum(axis=0)))
+        entries += zip(_TOTAL_KEYS, totals_t, strict=True)
+        put(entries, envs)
+        if extra:
+            put([(key, value.copy()) for key, value in extra.items()], envs if extra_envs is None else extra_envs)
         return infos
 
     # -- the rest of the VectorEnv API -----------------------------------------------------
