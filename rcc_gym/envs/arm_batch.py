@@ -144,8 +144,7 @@ class ArmBatch:
 
     def require_pair_geometry(self) -> None:
         """Compute, from now on, what the obstacle rows of a filter need (closest-point Jacobians, normals)."""
-        if self.num_pairs and not self.batch_kinematics._need_pairs:
-            self.batch_kinematics._need_pairs = True
+        if self.batch_kinematics.enable_pair_geometry():
             self.refresh()
 
     def refresh(self, rows: np.ndarray | range | None = None) -> None:

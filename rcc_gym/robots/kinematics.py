@@ -304,6 +304,13 @@ class BatchKinematics:
         self.ee_jacobian = np.zeros((big_n, len(self._axes), n))
         self._all = range(big_n)
 
+    def enable_pair_geometry(self) -> bool:
+        """Compute the pairs' Jacobians and normals from the next refresh on; True if that is new."""
+        if self._need_pairs or not self.p:
+            return False
+        self._need_pairs = True
+        return True
+
     def refresh(self, q: FloatArray, rows: np.ndarray | range | None = None) -> None:
         """Kinematics at ``q`` (N, n) [rad] of the given rows (all by default) into the buffers."""
         rows = self._all if rows is None else rows
