@@ -398,7 +398,9 @@ class BatchKinematics:
 
     def forward_first_row(self, q: FloatArray) -> FloatArray:
         """:meth:`forward` of one configuration ``q`` (n,) [rad], (m,) [m]."""
-        return self.forward(q[None])[0]
+        self._scratch.qpos[: self.n] = q
+        mujoco.mj_kinematics(self.model, self._scratch)
+        return self._scratch.site_xpos[self.kinematics.site][self._axes]  # a copy (an index array)
 
     def _first_row_positions_at(self, q: FloatArray) -> FloatArray:
         return self.positions_at(q[None])[0]
