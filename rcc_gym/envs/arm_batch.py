@@ -245,20 +245,23 @@ class ArmBatch:
         self.q, self.v = q_next, v_next
         self.batch_kinematics.refresh(self.q, self._all if everyone else np.flatnonzero(rows))
         kin = self.batch_kinematics
-        distance = np.empty(self.num_rows)
+        distance, reward = np.empty(self.num_rows), np.empty(self.num_rows)
         _distance_and_collision(
             kin.ee_position, self.target, kin.distance, VIOLATION_TOLERANCE["collision"], stepping, distance, costs
         )
-        reward = -self.distance_weight * distance
-        if self.success_bonus:
-            reward += self.success_bonus * (distance < self.success_radius)
+        _reward_and_totals(
+            distance,
+            costs,
+            stepping,
+            self.distance_weight,
+            self.success_bonus,
+            self.success_radius,
+            reward,
+            self.totals,
+        )
         if shaping:
-            reward += shaping * np.nan_to_num(progress)
+            reward += shaping * np.where(stepping, np.nan_to_num(progress), 0.0)
         terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
-        if not everyone:
-            reward[~rows] = 0.0
-            terminated &= rows
-        self.totals += costs
         return costs, reward, terminated, distance
 
     def observations(self) -> np.ndarray:
@@ -430,6 +433,30 @@ def _distance_and_collision(
                 if pair_distance[b, k] < -tol:
                     hit = 1.0
             costs[b, 3] = hit
+
+
+@nb.njit(cache=True, nogil=True)
+def _reward_and_totals(
+    distance: np.ndarray,
+    costs: np.ndarray,
+    stepping: np.ndarray,
+    weight: float,
+    bonus: float,
+    radius: float,
+    reward: np.ndarray,
+    totals: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """``reward = -weight·distance + bonus·[distance < radius]`` on stepping rows, else 0; ``totals += costs``."""
+    for b in range(distance.shape[0]):
+        if stepping[b]:
+            r = -weight * distance[b]
+            if bonus != 0.0 and distance[b] < radius:
+                r += bonus
+            reward[b] = r
+        else:
+            reward[b] = 0.0
+        for k in range(costs.shape[1]):
+            totals[b, k] += costs[b, k]
 
 
 def raw_operational_command(jacobian: FloatArray, xdot: FloatArray) -> FloatArray:

@@ -303,6 +303,9 @@ class BatchKinematics:
         self.ee_position = np.zeros((big_n, len(self._axes)))
         self.ee_jacobian = np.zeros((big_n, len(self._axes), n))
         self._all = range(big_n)
+        first = int(self._axes[0])
+        consecutive = np.array_equal(self._axes, np.arange(first, first + len(self._axes)))
+        self._axes_slice = slice(first, first + len(self._axes)) if consecutive else None
 
     def enable_pair_geometry(self) -> bool:
         """Compute the pairs' Jacobians and normals from the next refresh on; True if that is new."""
@@ -339,9 +342,15 @@ class BatchKinematics:
             elif pairs:
                 for k, (g, o) in enumerate(pairs):
                     dist[i, k] = geom_distance(model, data, g, o, DISTANCE_HORIZON, None)
-        np.take(site_pos, self._axes, axis=1, out=self.ee_position)
-        if need_jac:
-            np.take(jacs[:, :, : self.n], self._axes, axis=1, out=self.ee_jacobian)
+        axes = self._axes_slice  # a slice when the task axes are consecutive (a view, no index array)
+        if axes is None:
+            site_pos.take(self._axes, axis=1, out=self.ee_position)
+            if need_jac:
+                jacs[:, :, : self.n].take(self._axes, axis=1, out=self.ee_jacobian)
+        else:
+            self.ee_position[:] = site_pos[:, axes]
+            if need_jac:
+                self.ee_jacobian[:] = jacs[:, axes, : self.n]
         if need_pairs:
             _pair_normals_into(self.distance, self._fromto, self._obstacle_centre, self._normal)
             self._local_stale = True

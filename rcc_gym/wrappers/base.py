@@ -8,11 +8,10 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
-from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.envs.reach import ACTION_TYPES, ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
-from rcc_gym.wrappers.commands import ClipCommand
+from rcc_gym.wrappers.commands import BatchCommand, ClipCommand
 
 
 class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
@@ -65,9 +64,9 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
 class BatchedCommandFilter(CommandFilter):
     """A filter whose law is a batched command maker of :mod:`rcc_gym.wrappers.commands`, run on a batch of one."""
 
-    def __init__(self, env: gym.Env, maker: Any, **kwargs: Any) -> None:
+    def __init__(self, env: gym.Env, maker: BatchCommand | None, **kwargs: Any) -> None:
         super().__init__(env, **kwargs)
-        self.maker = maker
+        self.maker: BatchCommand = maker  # type: ignore[assignment]  # a subclass may set it once the env is checked
 
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         return self.maker.command_one(self.arm.batch, action)
@@ -80,11 +79,3 @@ class ClipFilter(BatchedCommandFilter):
 
     def __init__(self, env: gym.Env) -> None:
         super().__init__(env, ClipCommand())
-
-
-def make_rcc_filter(arm: ArmReachEnv, options: dict[str, Any]) -> RccFilter:
-    """An :class:`~rcc_gym.control.RccFilter` for ``arm``'s limits and ``dt``; an unknown option is a clear error."""
-    try:
-        return RccFilter(arm.limits, arm.dt, **options)
-    except TypeError as exc:
-        raise InvalidConfigError(f"filter option: {exc}") from exc

@@ -80,10 +80,7 @@ class RccCommand(BatchCommand):
     name = "rcc"
 
     def __init__(self, batch: ArmBatch, **options: Any) -> None:
-        try:
-            self.filter = RccFilter(batch.limits, batch.dt, **options)
-        except TypeError as exc:  # an unknown option name
-            raise InvalidConfigError(f"filter option: {exc}") from exc
+        self.filter = make_rcc_filter(batch, options)
         batch.require_pair_geometry()
 
     def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
@@ -154,3 +151,14 @@ def make_command(name: str | None, batch: ArmBatch, options: dict[str, Any] | No
         cmd.name = "intuitive"
         return cmd
     raise InvalidConfigError(f"safety_filter must be one of ('none', 'clip', 'intuitive', 'rcc'), got {name!r}")
+
+
+def make_rcc_filter(arm: Any, options: dict[str, Any]) -> RccFilter:
+    """An :class:`~rcc_gym.control.RccFilter` for ``arm``'s ``limits`` and ``dt`` (an env or a batch).
+
+    An unknown option is an :class:`~rcc_gym.errors.InvalidConfigError` naming it.
+    """
+    try:
+        return RccFilter(arm.limits, arm.dt, **options)
+    except TypeError as exc:
+        raise InvalidConfigError(f"filter option: {exc}") from exc

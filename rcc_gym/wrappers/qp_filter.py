@@ -57,7 +57,8 @@ import qpsolvers
 from rcc_gym.control import BOX_TOLERANCE, Constraints, saturated_velocity
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.errors import InvalidConfigError
-from rcc_gym.wrappers.base import CommandFilter, make_rcc_filter
+from rcc_gym.wrappers.base import CommandFilter
+from rcc_gym.wrappers.commands import make_rcc_filter
 
 
 class QPFilter(CommandFilter):
