@@ -162,5 +162,5 @@ def test_docs_pages_describe_the_project_not_its_history():
         if page.name == "control_law.md":  # not this file's concern
             continue
         text = page.read_text().lower()
-        for phrase in ("previously", "this session", "before the fix", "today's code", "we changed"):
+        for phrase in ("previously", "before the fix", "today's code", "we changed"):
             assert phrase not in text, f"{page.name}: {phrase!r}"

@@ -87,3 +87,21 @@ def test_render_without_mode_warns_and_returns_none() -> None:
     env.reset(seed=0)
     with pytest.warns(UserWarning, match="render_mode"):
         assert env.unwrapped.render() is None
+
+
+@pytest.mark.parametrize("env_id", ["RCC-3R-Reach-v0", "RCC-7R-Wall-v0"])
+def test_batched_env_renders_each_env_as_the_single_env_does(env_id: str) -> None:
+    import gymnasium as gym
+
+    venv = gym.make_vec(env_id, 2, vectorization_mode="vector_entry_point", render_mode="rgb_array", width=WIDTH,
+                        height=HEIGHT)  # fmt: skip
+    venv.reset(seed=3)
+    frames = venv.render()
+    assert len(frames) == 2 and all(f.shape == (HEIGHT, WIDTH, 3) for f in frames)
+    assert not np.array_equal(frames[0], frames[1])  # two envs, two states
+    for i in range(2):
+        single = gym.make(env_id, render_mode="rgb_array", width=WIDTH, height=HEIGHT)
+        single.reset(seed=3 + i)  # env i of the batch is seeded with seed + i
+        np.testing.assert_array_equal(single.render(), frames[i])
+        single.close()
+    venv.close()
