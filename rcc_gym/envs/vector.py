@@ -320,16 +320,17 @@ class ArmReachVectorEnv(VectorEnv):
                 )
             resetting = np.zeros(big_n, dtype=bool)
         stepping = ~resetting
+        any_reset = bool(resetting.any())
 
         start = time.perf_counter()
         command, filter_info = self.maker.command(b, act)
         mid = time.perf_counter()
-        costs, rewards, terminated, distance = b.execute(command, None if not resetting.any() else stepping)
+        costs, rewards, terminated, distance = b.execute(command, stepping if any_reset else None)
         self.timings["kinematics"] += time.perf_counter() - mid
         self.timings["filter"] += mid - start
         self.timings["steps"] += 1
 
-        if resetting.any():
+        if any_reset:
             self._elapsed[stepping] += 1
         else:
             self._elapsed += 1
@@ -341,7 +342,7 @@ class ArmReachVectorEnv(VectorEnv):
             extra = {"min_obstacle_distance": b.batch_kinematics.distance.min(axis=-1)} | filter_info
         done = terminated | truncated
 
-        if resetting.any():  # NEXT_STEP: these envs reset instead of stepping
+        if any_reset:  # NEXT_STEP: these envs reset instead of stepping
             self._reset_envs(np.flatnonzero(resetting), [None] * int(resetting.sum()), {})
             distance = b.distances()
         everyone = self._everyone
