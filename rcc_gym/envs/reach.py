@@ -275,8 +275,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             return None
         if self._renderer is None:
             self._renderer = mujoco.Renderer(self.model, self.height, self.width)
+            self._camera = scene_camera(self.model)
         mujoco.mj_camlight(self.model, self.data)  # cameras and lights: not part of mj_kinematics
-        self._renderer.update_scene(self.data, camera="overview")
+        self._renderer.update_scene(self.data, camera=self._camera)
         return self._renderer.render().copy()
 
     def close(self) -> None:
@@ -290,6 +291,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def __getstate__(self) -> dict[str, Any]:
         state = self.__dict__.copy()
         state["_renderer"] = state["_viewer"] = None
+        state.pop("_camera", None)  # made again with the renderer
         return state
 
     # -- actions ------------------------------------------------------------------------
@@ -368,6 +370,15 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             pos[self.kinematics.task_axes] = self.batch.target[0]
             self.data.mocap_pos[self._target_mocap] = pos
             self.kinematics.update(self.data, self.batch.q[0])  # a mocap pose reaches xpos (rendering)
+
+
+def scene_camera(model: mujoco.MjModel) -> str | mujoco.MjvCamera:
+    """The camera frames are rendered from: the model's ``overview`` camera, else a free one framing the model."""
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "overview") >= 0:
+        return "overview"
+    camera = mujoco.MjvCamera()
+    mujoco.mjv_defaultFreeCamera(model, camera)  # looks at the model's centre from its extent
+    return camera
 
 
 def _has_body(model: mujoco.MjModel, name: str) -> bool:

@@ -59,8 +59,8 @@ def robot_spec(
     *,
     model_path: str | None = None,
     ee_site: str = "ee",
-    velocity_limits: tuple[Any, Any] | None = None,
-    acceleration_limits: tuple[Any, Any] | None = None,
+    velocity_limits: Any = None,
+    acceleration_limits: Any = None,
     task_axes: tuple[int, ...] = (0, 1, 2),
     obstacle_geoms: tuple[str, ...] = (),
 ) -> tuple[RobotSpec, dict[str, Any]]:
@@ -71,8 +71,8 @@ def robot_spec(
         spec = RobotSpec(
             model_path,
             ee_site,
-            tuple(velocity_limits),
-            tuple(acceleration_limits),
+            velocity_limits,
+            acceleration_limits,
             tuple(task_axes),
             tuple(obstacle_geoms),
         )

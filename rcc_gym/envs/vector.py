@@ -46,6 +46,7 @@ from gymnasium.vector.utils import batch_space
 
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.envs.arm_batch import COST_KINDS, ArmBatch
+from rcc_gym.envs.reach import scene_camera
 from rcc_gym.errors import InvalidConfigError
 
 BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
@@ -437,6 +438,7 @@ class ArmReachVectorEnv(VectorEnv):
         if self._renderer is None:
             self._renderer = mujoco.Renderer(model, *self._frame_size)
             self._render_data = mujoco.MjData(model)
+            self._camera = scene_camera(model)
         data = self._render_data
         mocap = (
             model.body("target").mocapid[0] if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "target") >= 0 else -1
@@ -448,7 +450,7 @@ class ArmReachVectorEnv(VectorEnv):
                 data.mocap_pos[mocap, kin.task_axes] = b.target[i]
             kin.update(data, b.q[i])
             mujoco.mj_camlight(model, data)
-            self._renderer.update_scene(data, camera="overview")
+            self._renderer.update_scene(data, camera=self._camera)
             frames.append(self._renderer.render().copy())
         return tuple(frames)
 

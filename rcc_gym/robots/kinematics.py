@@ -20,7 +20,7 @@ import numpy as np
 
 from rcc_gym.control import JointLimits, Obstacles
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.errors import InvalidConfigError
+from rcc_gym.errors import InvalidConfigError, InvalidLimitsError
 
 DISTANCE_HORIZON = 10.0
 """Largest distance [m] that ``mj_geomDistance`` resolves; farther pairs read this value."""
@@ -72,10 +72,12 @@ class ArmKinematics:
         rng = np.array(self.model.jnt_range, dtype=float)
         return rng[:, 0].copy(), rng[:, 1].copy()
 
-    def joint_limits(self, velocity: tuple[object, object], acceleration: tuple[object, object]) -> JointLimits:
-        """:class:`JointLimits` from the model's ranges and the given velocity/acceleration limits."""
+    def joint_limits(self, velocity: object, acceleration: object) -> JointLimits:
+        """:class:`JointLimits` from the model's ranges and velocity/acceleration limits (:func:`limit_pair` forms)."""
         q_min, q_max = self.position_limits()
-        return JointLimits(q_min, q_max, velocity[0], velocity[1], acceleration[0], acceleration[1])
+        v_min, v_max = limit_pair("velocity_limits", velocity, self.n)
+        a_min, a_max = limit_pair("acceleration_limits", acceleration, self.n)
+        return JointLimits(q_min, q_max, v_min, v_max, a_min, a_max)
 
     # -- state ----------------------------------------------------------------------
 
@@ -181,6 +183,35 @@ class ArmKinematics:
             # distance bound from joint chain[k]: hops from k to the end, then the tail
             reach[i, chain] = np.concatenate([np.cumsum(hops[::-1])[::-1], [0.0]]) + tail
         return reach
+
+
+LIMIT_FORMS = "a number s (±s), one array of n positive numbers (± each), or a pair (min, max) of numbers or arrays"
+
+
+def limit_pair(name: str, value: object, n: int) -> tuple[object, object]:
+    """``(min, max)`` of a velocity or acceleration limit given in one of :data:`LIMIT_FORMS`.
+
+    A sequence of n numbers is the symmetric form (for a two-joint arm, two
+    positive numbers; two others are a pair); any other sequence of two
+    entries is a pair. Anything else is an :class:`~rcc_gym.errors.InvalidLimitsError`
+    that names the accepted forms; the values themselves are checked by
+    :class:`JointLimits`.
+    """
+    error = InvalidLimitsError(f"{name} must be {LIMIT_FORMS}, for n = {n} joints; got {value!r}")
+    try:
+        if not isinstance(value, tuple | list) and np.ndim(value) == 0:
+            magnitude = abs(float(value))  # type: ignore[arg-type]
+            return -magnitude, magnitude
+        entries = list(value)  # type: ignore[call-overload]
+        if len(entries) == n and all(np.ndim(e) == 0 for e in entries):
+            symmetric = np.asarray(entries, dtype=np.float64)
+            if len(entries) != 2 or np.all(symmetric > 0.0):
+                return -symmetric, symmetric
+        if len(entries) == 2:
+            return entries[0], entries[1]  # (min, max): JointLimits checks them
+    except (TypeError, ValueError) as exc:
+        raise error from exc
+    raise error
 
 
 def pair_normals(distance: FloatArray, fromto: FloatArray, obstacle_centre: FloatArray) -> FloatArray:

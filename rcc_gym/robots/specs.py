@@ -23,8 +23,10 @@ class RobotSpec:
     Attributes:
         model_path: path of the MJCF file.
         ee_site: name of the end-effector site.
-        velocity_limits: ``(v_min, v_max)`` [rad/s], each shape (n,) or scalar.
-        acceleration_limits: ``(a_min, a_max)`` [rad/s²], each shape (n,) or scalar.
+        velocity_limits: [rad/s] a number ``s`` (``±s``), one array of n positive
+            numbers (``±`` each) or a pair ``(v_min, v_max)`` of numbers or arrays
+            (:func:`~rcc_gym.robots.kinematics.limit_pair`).
+        acceleration_limits: [rad/s²], in the same forms.
         task_axes: indices of the controlled end-effector coordinates.
         obstacle_geoms: names of static obstacle geoms (the wall).
         ee_speed: end-effector speed [m/s] of an operational action of norm 1 per axis.
@@ -32,8 +34,8 @@ class RobotSpec:
 
     model_path: str
     ee_site: str
-    velocity_limits: tuple[object, object]
-    acceleration_limits: tuple[object, object]
+    velocity_limits: object
+    acceleration_limits: object
     task_axes: tuple[int, ...] = (0, 1, 2)
     obstacle_geoms: tuple[str, ...] = field(default_factory=tuple)
     ee_speed: float = 0.5

@@ -105,3 +105,20 @@ def test_batched_env_renders_each_env_as_the_single_env_does(env_id: str) -> Non
         np.testing.assert_array_equal(single.render(), frames[i])
         single.close()
     venv.close()
+
+
+def test_a_model_without_an_overview_camera_renders_from_a_free_camera(tmp_path) -> None:
+    import gymnasium as gym
+
+    from rcc_gym.robots.specs import ARM_3R
+
+    xml = open(ARM_3R.model_path).read()
+    assert 'name="overview"' in xml
+    no_camera = tmp_path / "arm3r_no_camera.xml"
+    no_camera.write_text(xml.replace('name="overview"', 'name="elsewhere"'))
+    env = gym.make("RCC-Arm-v0", model_path=str(no_camera), velocity_limits=1.0, acceleration_limits=5.0,
+                   task_axes=(0, 1), render_mode="rgb_array", width=WIDTH, height=HEIGHT)  # fmt: skip
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (HEIGHT, WIDTH, 3) and frame.std() > 1.0  # a picture, not a blank
+    env.close()
