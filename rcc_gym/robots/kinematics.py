@@ -223,20 +223,20 @@ def pair_normals(distance: FloatArray, fromto: FloatArray, obstacle_centre: Floa
     with the sign of ``distance``; touching geoms (no gap) take the direction
     to the obstacle's centre.
     """
-    point, gap = fromto[..., :3], fromto[..., 3:] - fromto[..., :3]
-    norm = np.sqrt(np.einsum("...k,...k->...", gap, gap))
-    centre = obstacle_centre - point
-    touching = norm <= 1e-12
-    direction = np.where(touching[..., None], centre, np.where(distance[..., None] < 0.0, -gap, gap))
-    length = np.where(touching, np.sqrt(np.einsum("...k,...k->...", centre, centre)), norm)
-    return direction / np.maximum(length, 1e-12)[..., None]
+    distance = np.asarray(distance, dtype=np.float64)
+    m = distance.shape[-1]
+    rows = np.ascontiguousarray(distance.reshape(-1, m))
+    out = np.empty((rows.shape[0], m, 3))
+    fromto = np.ascontiguousarray(np.asarray(fromto, dtype=np.float64).reshape(-1, m, 6))
+    _pair_normals_into(rows, fromto, np.ascontiguousarray(obstacle_centre, dtype=np.float64), out)
+    return out.reshape(distance.shape + (3,))
 
 
 @nb.njit(cache=True, nogil=True)
 def _pair_normals_into(
     distance: np.ndarray, fromto: np.ndarray, obstacle_centre: np.ndarray, out: np.ndarray
 ) -> None:  # pragma: no cover - compiled
-    """:func:`pair_normals` of every row and pair into ``out`` (N, p, 3), compiled for the step loop."""
+    """:func:`pair_normals` of every row (N, p) into ``out`` (N, p, 3); ``obstacle_centre`` (p, 3)."""
     for b in range(distance.shape[0]):
         for k in range(distance.shape[1]):
             g0 = fromto[b, k, 3] - fromto[b, k, 0]
