@@ -21,6 +21,7 @@ from typing import Any, Literal
 import mujoco
 import numba as nb
 import numpy as np
+from gymnasium import spaces as gym_spaces
 
 from rcc_gym.control.ivk import weighted_solve
 from rcc_gym.control.limits import FloatArray, JointLimits
@@ -139,6 +140,11 @@ class ArmBatch:
         self._all = range(big_n)
         self._everyone = np.ones(big_n, dtype=np.bool_)
         self.refresh()
+
+    def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
+        """The action space (float32 in [-1, 1]) and observation space of one row."""
+        action = gym_spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32)
+        return action, gym_spaces.Box(-self.obs_bound, self.obs_bound, dtype=np.float32)
 
     # -- kinematics ------------------------------------------------------------------------
 

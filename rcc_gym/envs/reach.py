@@ -83,7 +83,6 @@ from typing import Any
 import gymnasium as gym
 import mujoco
 import numpy as np
-from gymnasium import spaces
 
 from rcc_gym.control import JointLimits, Obstacles
 from rcc_gym.control.limits import FloatArray
@@ -99,6 +98,7 @@ from rcc_gym.envs.arm_batch import (
     raw_operational_command,
 )
 from rcc_gym.errors import InvalidActionError, InvalidConfigError
+from rcc_gym.robots.kinematics import ArmKinematics
 from rcc_gym.robots.specs import RobotSpec
 
 __all__ = [
@@ -188,9 +188,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         self.render_mode = render_mode
         self.width, self.height = int(width), int(height)
         self.metadata = {**self.metadata, "render_fps": int(round(1.0 / self.dt))}
-        self._target_mocap = self.model.body("target").mocapid[0] if _has_body(self.model, "target") else -1
-        self.action_space = spaces.Box(-1.0, 1.0, (b.action_dim,), np.float32)
-        self.observation_space = spaces.Box(-b.obs_bound, b.obs_bound, dtype=np.float32)
+        self._target_mocap = target_mocap(self.model)
+        self.action_space, self.observation_space = b.spaces()
         self._action_shape = (b.action_dim,)
         self._renderer: mujoco.Renderer | None = None
         self._viewer: Any = None
@@ -365,11 +364,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         return info
 
     def _show_target(self) -> None:
-        if self._target_mocap >= 0:
-            pos = np.zeros(3)
-            pos[self.kinematics.task_axes] = self.batch.target[0]
-            self.data.mocap_pos[self._target_mocap] = pos
-            self.kinematics.update(self.data, self.batch.q[0])  # a mocap pose reaches xpos (rendering)
+        if self._target_mocap >= 0:  # (without a marker, self.data is already at q)
+            pose_scene(self.kinematics, self.data, self._target_mocap, self.batch.q[0], self.batch.target[0])
 
 
 def scene_camera(model: mujoco.MjModel) -> str | mujoco.MjvCamera:
@@ -381,5 +377,16 @@ def scene_camera(model: mujoco.MjModel) -> str | mujoco.MjvCamera:
     return camera
 
 
-def _has_body(model: mujoco.MjModel, name: str) -> bool:
-    return mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, name) >= 0
+def target_mocap(model: mujoco.MjModel) -> int:
+    """The mocap index of the model's ``target`` marker body, or -1 when it has none."""
+    if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "target") < 0:
+        return -1
+    return int(model.body("target").mocapid[0])
+
+
+def pose_scene(kinematics: ArmKinematics, data: mujoco.MjData, mocap: int, q: FloatArray, target: FloatArray) -> None:
+    """Put the arm at ``q`` [rad] and the target marker (mocap ``mocap``, -1 for none) at ``target`` [m] in ``data``."""
+    if mocap >= 0:
+        data.mocap_pos[mocap] = 0.0
+        data.mocap_pos[mocap, kinematics.task_axes] = target
+    kinematics.update(data, q)  # a mocap pose reaches xpos (rendering) via mj_kinematics

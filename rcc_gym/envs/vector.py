@@ -39,14 +39,13 @@ from typing import Any
 import gymnasium as gym
 import mujoco
 import numpy as np
-from gymnasium import spaces
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.envs.arm_batch import COST_KINDS, ArmBatch
-from rcc_gym.envs.reach import scene_camera
+from rcc_gym.envs.reach import pose_scene, scene_camera, target_mocap
 from rcc_gym.errors import InvalidConfigError
 
 BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
@@ -170,8 +169,7 @@ class ArmReachVectorEnv(VectorEnv):
             "render_fps": int(round(1.0 / b.dt)),
             "autoreset_mode": self.autoreset_mode,
         }
-        self.single_observation_space = spaces.Box(-b.obs_bound, b.obs_bound, dtype=np.float32)
-        self.single_action_space = spaces.Box(-1.0, 1.0, (b.action_dim,), np.float32)
+        self.single_action_space, self.single_observation_space = b.spaces()
         self.observation_space = batch_space(self.single_observation_space, self.num_envs)
         self.action_space = batch_space(self.single_action_space, self.num_envs)
         self.n, self.m = b.n, b.m
@@ -439,16 +437,10 @@ class ArmReachVectorEnv(VectorEnv):
             self._renderer = mujoco.Renderer(model, *self._frame_size)
             self._render_data = mujoco.MjData(model)
             self._camera = scene_camera(model)
-        data = self._render_data
-        mocap = (
-            model.body("target").mocapid[0] if mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "target") >= 0 else -1
-        )
+        data, mocap = self._render_data, target_mocap(model)
         frames = []
         for i in range(self.num_envs):
-            if mocap >= 0:
-                data.mocap_pos[mocap] = 0.0
-                data.mocap_pos[mocap, kin.task_axes] = b.target[i]
-            kin.update(data, b.q[i])
+            pose_scene(kin, data, mocap, b.q[i], b.target[i])
             mujoco.mj_camlight(model, data)
             self._renderer.update_scene(data, camera=self._camera)
             frames.append(self._renderer.render().copy())

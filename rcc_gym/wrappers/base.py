@@ -3,12 +3,14 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from typing import Any
 
 import gymnasium as gym
 import numpy as np
 
 from rcc_gym.control.limits import FloatArray
+from rcc_gym.envs.arm_batch import ArmBatch
 from rcc_gym.envs.reach import ACTION_TYPES, ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.wrappers.commands import BatchCommand, ClipCommand
@@ -64,9 +66,9 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
 class BatchedCommandFilter(CommandFilter):
     """A filter whose law is a batched command maker of :mod:`rcc_gym.wrappers.commands`, run on a batch of one."""
 
-    def __init__(self, env: gym.Env, maker: BatchCommand | None, **kwargs: Any) -> None:
-        super().__init__(env, **kwargs)
-        self.maker: BatchCommand = maker  # type: ignore[assignment]  # a subclass may set it once the env is checked
+    def __init__(self, env: gym.Env, make_maker: Callable[[ArmBatch], BatchCommand], **kwargs: Any) -> None:
+        super().__init__(env, **kwargs)  # checks the env first
+        self.maker = make_maker(self.arm.batch)
 
     def command(self, action: np.ndarray) -> tuple[FloatArray, dict[str, Any]]:
         return self.maker.command_one(self.arm.batch, action)
@@ -78,4 +80,4 @@ class ClipFilter(BatchedCommandFilter):
     name = "clip"
 
     def __init__(self, env: gym.Env) -> None:
-        super().__init__(env, ClipCommand())
+        super().__init__(env, lambda batch: ClipCommand())

@@ -40,8 +40,7 @@ class SafetyFilter(BatchedCommandFilter):
 
     def __init__(self, env: gym.Env, **options: Any) -> None:
         # The options and their defaults are RccFilter's, written once there.
-        super().__init__(env, None, **options)  # checks that env is an ArmReachEnv
-        self.maker = RccCommand(self.arm.batch, **options)
+        super().__init__(env, lambda batch: RccCommand(batch, **options), **options)
         self.filter = self.maker.filter
         self.fallbacks = 0
 
