@@ -239,7 +239,7 @@ class PolicyAgent:
 def training_env_options(path: str, safety_filter: str) -> dict[str, Any]:
     """``gym.make`` options of the training run (``python -m train``) that an evaluation of its policy shares.
 
-    The action type, and the filter options (``filter_kwargs``: the recipe's
+    The action and observation types, and the filter options (``filter_kwargs``: the recipe's
     ``q_b`` choice, say) when ``safety_filter`` is the filter it was trained
     through. Empty for a model that ``python -m train`` did not save. Reads
     the archive's ``data`` entry only, not the network's weights.
@@ -252,7 +252,7 @@ def training_env_options(path: str, safety_filter: str) -> dict[str, Any]:
     except (OSError, KeyError, zipfile.BadZipFile, ValueError) as exc:
         raise InvalidConfigError(f"agent: {path!r} is not a stable-baselines3 model archive ({exc})") from exc
     trained = (data or {}).get("training_env_kwargs") or {}
-    options = {"action_type": trained["action_type"]} if "action_type" in trained else {}
+    options = {key: trained[key] for key in ("action_type", "observation_type") if key in trained}
     if trained.get("safety_filter") == safety_filter and trained.get("filter_kwargs"):
         options["filter_kwargs"] = dict(trained["filter_kwargs"])
     return options

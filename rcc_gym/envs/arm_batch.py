@@ -32,6 +32,10 @@ from rcc_gym.robots.specs import RobotSpec
 ActionType = Literal["operational", "joint_velocity", "hybrid"]
 ACTION_TYPES: tuple[ActionType, ...] = ("operational", "joint_velocity", "hybrid")
 
+ObservationType = Literal["flat", "goal"]
+OBSERVATION_TYPES: tuple[ObservationType, ...] = ("flat", "goal")
+"""``"flat"``: one Box ``[q, v, x, x*, x* - x]``; ``"goal"``: Gymnasium-Robotics' ``Dict`` (:meth:`ArmBatch.spaces`)."""
+
 COST_KINDS = ("position", "velocity", "acceleration", "collision")
 
 VIOLATION_TOLERANCE = {"position": 1e-9, "velocity": 1e-9, "acceleration": 1e-6, "collision": 0.0}
@@ -68,6 +72,10 @@ class ArmBatch:
         start_margin: fraction of each joint range kept free at reset, in [0, 0.5).
         clearance: distance [m] from obstacles of the start and target configurations.
         terminate_on_collision: a collision ends the episode.
+        observation_type: ``"flat"`` or ``"goal"`` (:data:`OBSERVATION_TYPES`, :meth:`spaces`).
+        start_keyframe: a keyframe of the model (its name, or its index) whose
+            arm configuration starts every episode, at rest; ``None`` (default):
+            a random start (:meth:`free_configuration`).
     """
 
     def __init__(
@@ -85,7 +93,16 @@ class ArmBatch:
         start_margin: float = 0.1,
         clearance: float = 0.05,
         terminate_on_collision: bool = False,
+        observation_type: ObservationType = "flat",
+        start_keyframe: int | str | None = None,
     ) -> None:
+        if observation_type not in OBSERVATION_TYPES:
+            raise InvalidConfigError(f"observation_type must be one of {OBSERVATION_TYPES}, got {observation_type!r}")
+        if observation_type == "goal" and joint_shaping:
+            raise InvalidConfigError(
+                "joint_shaping must be 0 with observation_type='goal': its reward term follows the configuration "
+                "the target was drawn from, which a relabelled goal does not have (compute_reward could not be exact)"
+            )
         if action_type not in ACTION_TYPES:
             raise InvalidConfigError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
         if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and np.isfinite(dt) and 0.0 < dt <= 1.0):
@@ -105,14 +122,20 @@ class ArmBatch:
         self.start_margin = float(start_margin)
         self.clearance = float(clearance)
         self.terminate_on_collision = bool(terminate_on_collision)
+        self.observation_type: ObservationType = observation_type
 
         try:
             self.model = mujoco.MjModel.from_xml_path(robot.model_path)
         except (ValueError, OSError) as exc:
             raise InvalidConfigError(f"model_path: cannot load {robot.model_path!r}: {exc}") from exc
-        self.kinematics = ArmKinematics(self.model, robot.ee_site, robot.task_axes, robot.obstacle_geoms)
+        self.kinematics = ArmKinematics(
+            self.model, robot.ee_site, robot.task_axes, robot.obstacle_geoms, arm_joints=robot.arm_joints
+        )
         self.limits: JointLimits = self.kinematics.joint_limits(robot.velocity_limits, robot.acceleration_limits)
         self.n, self.m = self.limits.n, len(robot.task_axes)
+        self.start_keyframe = start_keyframe
+        self.start_configuration = keyframe_configuration(self.model, start_keyframe, self.limits)
+        """The arm part [rad] of ``start_keyframe``, (n,), or ``None`` (random starts)."""
         self.num_rows = int(num_rows)
         self.action_dim = {"operational": self.m, "joint_velocity": self.n, "hybrid": self.m + self.n}[action_type]
         self.obs_bound = np.concatenate(
@@ -141,10 +164,27 @@ class ArmBatch:
         self._everyone = np.ones(big_n, dtype=np.bool_)
         self.refresh()
 
-    def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
-        """The action space (float32 in [-1, 1]) and observation space of one row."""
+    def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box | gym_spaces.Dict]:
+        r"""The action space (float32 in [-1, 1]) and observation space of one row.
+
+        ``observation_type="flat"``: ``Box(-b, b, (2n + 3m,), float32)``,
+        ``[q, v, x, x*, x* - x]``. ``"goal"``: the ``Dict`` of
+        Gymnasium-Robotics, ``observation`` ``[q, v]`` (float32, (2n,)),
+        ``achieved_goal`` ``x`` and ``desired_goal`` ``x*`` (float64 [m],
+        (m,), within ``±OBS_BOUNDS[2]``): the goals are the very numbers the
+        reward was computed from, so that :meth:`compute_reward` gives it back
+        exactly. ``observation`` holds nothing of the target, which HER
+        relabels in ``desired_goal`` only.
+        """
         action = gym_spaces.Box(-1.0, 1.0, (self.action_dim,), np.float32)
-        return action, gym_spaces.Box(-self.obs_bound, self.obs_bound, dtype=np.float32)
+        if self.observation_type == "flat":
+            return action, gym_spaces.Box(-self.obs_bound, self.obs_bound, dtype=np.float32)
+        state = self.obs_bound[: 2 * self.n]
+        goal = gym_spaces.Box(-OBS_BOUNDS[2], OBS_BOUNDS[2], (self.m,), np.float64)
+        observation = gym_spaces.Box(-state, state, dtype=np.float32)
+        return action, gym_spaces.Dict(
+            {"observation": observation, "achieved_goal": goal, "desired_goal": goal}  # the Dict sorts the keys
+        )
 
     # -- kinematics ------------------------------------------------------------------------
 
@@ -270,11 +310,49 @@ class ArmBatch:
         terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
         return costs, reward, terminated, distance
 
-    def observations(self) -> np.ndarray:
-        """``[q, v, x, x*, x* - x]`` of every row, float32 (N, 2n + 3m), clipped to the observation bounds."""
+    def observations(self) -> np.ndarray | dict[str, np.ndarray]:
+        """The observations of every row, clipped to the observation bounds (:meth:`spaces`).
+
+        ``"flat"``: ``[q, v, x, x*, x* - x]``, float32 (N, 2n + 3m). ``"goal"``:
+        a dict of ``observation`` (N, 2n) float32, ``achieved_goal`` and
+        ``desired_goal`` (N, m) float64.
+        """
         obs = np.empty((self.num_rows, self.obs_bound.size), dtype=np.float32)
         _observe(self.q, self.v, self.batch_kinematics.ee_position, self.target, self.obs_bound, obs)
-        return obs
+        if self.observation_type == "flat":
+            return obs
+        bound = OBS_BOUNDS[2]
+        return {
+            "observation": obs[:, : 2 * self.n].copy(),
+            "achieved_goal": np.clip(self.batch_kinematics.ee_position, -bound, bound),
+            "desired_goal": np.clip(self.target, -bound, bound),
+        }
+
+    def compute_reward(self, achieved_goal: Any, desired_goal: Any) -> FloatArray:
+        r"""The reward of ending a step at ``achieved_goal`` when the goal is ``desired_goal``, (...,).
+
+        ``-distance_weight·‖x* − x‖ + success_bonus·[‖x* − x‖ < success_radius]``
+        for goals of shape (..., m) [m], computed by the same code as the
+        step's reward (:meth:`execute`), so equal to it bit for bit. It is the
+        whole reward: the goal observation refuses ``joint_shaping``, the only
+        term that depends on anything else.
+        """
+        achieved = np.asarray(achieved_goal, dtype=np.float64)
+        desired = np.asarray(desired_goal, dtype=np.float64)
+        if achieved.shape != desired.shape or achieved.ndim < 1 or achieved.shape[-1] != self.m:
+            raise InvalidConfigError(
+                f"achieved_goal and desired_goal must have the same shape (..., {self.m}), "
+                f"got {achieved.shape} and {desired.shape}"
+            )
+        flat_achieved = np.ascontiguousarray(achieved.reshape(-1, self.m))
+        flat_desired = np.ascontiguousarray(desired.reshape(-1, self.m))
+        distance = np.empty(len(flat_achieved))
+        everyone = np.ones(len(flat_achieved), dtype=np.bool_)
+        _distance_and_collision(flat_achieved, flat_desired, _NO_PAIRS, 0.0, everyone, distance, None)
+        reward = -self.distance_weight * distance
+        if self.success_bonus != 0.0:
+            reward = np.where(distance < self.success_radius, reward + self.success_bonus, reward)
+        return reward.reshape(achieved.shape[:-1])
 
     # -- state -------------------------------------------------------------------------------
 
@@ -301,9 +379,15 @@ class ArmBatch:
         self.q, self.v = q, v
         self.refresh()
 
+    def start(self, rng: np.random.Generator) -> FloatArray:
+        """An episode's start configuration [rad]: ``start_keyframe``'s if given, else drawn from ``rng``."""
+        if self.start_configuration is not None:
+            return self.start_configuration.copy()
+        return self.free_configuration(rng)
+
     def draw_episode(self, rng: np.random.Generator) -> tuple[FloatArray, FloatArray, FloatArray]:
         """A start configuration, a target configuration and its end effector (the target), drawn from ``rng``."""
-        q = self.free_configuration(rng)
+        q = self.start(rng)
         target_configuration = self.free_configuration(rng)
         return q, self.forward_one(target_configuration), target_configuration
 
@@ -463,6 +547,31 @@ def _reward_and_totals(
             reward[b] = 0.0
         for k in range(costs.shape[1]):
             totals[b, k] += costs[b, k]
+
+
+def keyframe_configuration(model: mujoco.MjModel, keyframe: int | str | None, limits: JointLimits) -> FloatArray | None:
+    """The arm part ``qpos[:n]`` [rad] of a keyframe given by name or index, or ``None`` for ``None``.
+
+    Raises:
+        InvalidConfigError: the model has no such keyframe, or its arm part
+            leaves the joint position limits.
+    """
+    if keyframe is None:
+        return None
+    names = [model.key(i).name for i in range(model.nkey)]
+    if isinstance(keyframe, str) and keyframe in names:
+        index = names.index(keyframe)
+    elif isinstance(keyframe, int | np.integer) and not isinstance(keyframe, bool) and 0 <= keyframe < model.nkey:
+        index = int(keyframe)
+    else:
+        raise InvalidConfigError(
+            f"start_keyframe must name a keyframe of the model or be an index in [0, {model.nkey}); "
+            f"its keyframes are {names}, got {keyframe!r}"
+        )
+    q = np.array(model.key_qpos[index, : limits.n], dtype=np.float64)
+    if np.any(q < limits.q_min) or np.any(q > limits.q_max):
+        raise InvalidConfigError(f"start_keyframe {keyframe!r}: its arm configuration {q} leaves the joint ranges")
+    return q
 
 
 def raw_operational_command(jacobian: FloatArray, xdot: FloatArray) -> FloatArray:

@@ -34,6 +34,13 @@ Observation space (``Box(-b, b, (2n + 3m,), float32)``, ``b`` from :data:`OBS_BO
     ``2n+2m : 2n+3m``     ``x* - x``                             m
     ====================  =====================================  ========
 
+    With ``observation_type="goal"`` (:class:`~rcc_gym.envs.goal.GoalArmReachEnv`,
+    which ``gym.make`` builds for it) the observation is Gymnasium-Robotics'
+    ``Dict``: ``observation`` ``[q, v]`` (float32, (2n,)), ``achieved_goal``
+    ``x`` and ``desired_goal`` ``x*`` (float64 [m], (m,)), and the env has
+    ``compute_reward(achieved_goal, desired_goal, info)``, the step's reward
+    for any goals (batched over leading axes), for HER.
+
 Reward
     ``-distance_weight·‖x* - x‖ + success_bonus·[‖x* - x‖ < success_radius]``,
     a Python float (``success_bonus`` is 0 by default: the reward is the
@@ -56,7 +63,8 @@ Cost (Safety-Gymnasium style, in ``info``)
 
 Starting state
     At rest, joint positions uniform in the inner ``1 - 2·start_margin`` of
-    every range, every link at least ``clearance`` from obstacles. The target
+    every range, every link at least ``clearance`` from obstacles, or with
+    ``start_keyframe`` the arm part of that keyframe of the model. The target
     is the end effector of another such configuration (so it is reachable
     without collision; that configuration is ``env.unwrapped.target_configuration``),
     seeded from ``np_random``. ``reset(options={"q": ..., "target": ...})``
@@ -94,6 +102,7 @@ from rcc_gym.envs.arm_batch import (
     VIOLATION_TOLERANCE,
     ActionType,
     ArmBatch,
+    ObservationType,
     outside,
     raw_operational_command,
 )
@@ -125,6 +134,8 @@ _SETTINGS = (
     "start_margin",
     "clearance",
     "terminate_on_collision",
+    "observation_type",
+    "start_keyframe",
 )
 _COST_KEYS = tuple(f"cost_{kind}" for kind in COST_KINDS)
 _TOTAL_KEYS = tuple(f"episode_cost_{kind}" for kind in COST_KINDS)
@@ -147,7 +158,9 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             ``"joint_velocity"``, ``"hybrid"``), ``dt`` [s], ``ee_speed``
             [m/s], ``distance_weight`` [1/m], ``success_bonus``,
             ``joint_shaping`` [1/rad], ``success_radius`` [m],
-            ``start_margin``, ``clearance`` [m], ``terminate_on_collision``.
+            ``start_margin``, ``clearance`` [m], ``terminate_on_collision``,
+            ``observation_type`` (``"flat"``; ``"goal"`` is
+            :class:`~rcc_gym.envs.goal.GoalArmReachEnv`'s), ``start_keyframe``.
     """
 
     metadata: dict[str, Any] = {"render_modes": ["human", "rgb_array"], "render_fps": 100}
@@ -162,6 +175,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     start_margin: float
     clearance: float
     terminate_on_collision: bool
+    observation_type: ObservationType
+    start_keyframe: int | str | None
 
     def __init__(
         self,
@@ -179,6 +194,10 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         except TypeError as exc:  # an unknown argument
             raise InvalidConfigError(f"env argument: {exc}") from exc
         b = self.batch
+        if b.observation_type == "goal" and not hasattr(self, "compute_reward"):
+            raise InvalidConfigError(
+                "observation_type='goal' needs compute_reward: build GoalArmReachEnv (gym.make does), not ArmReachEnv"
+            )
         for name in _SETTINGS:  # the task's settings, validated once by the batch
             setattr(self, name, getattr(b, name))
         self.model, self.kinematics = b.model, b.kinematics
@@ -230,7 +249,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         b = self.batch
         q = b.check_vector("options['q']", options["q"], (self.n,)) if "q" in options else None
         if q is None:
-            q = b.free_configuration(self.np_random)
+            q = b.start(self.np_random)
         if "target" in options:
             target = b.check_vector("options['target']", options["target"], (self.m,))
             target_configuration = np.full(self.n, np.nan)
@@ -348,8 +367,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
     # -- helpers ------------------------------------------------------------------------
 
-    def _observation(self) -> np.ndarray:
-        return self.batch.observations()[0]
+    def _observation(self) -> np.ndarray | dict[str, np.ndarray]:
+        return row_observation(self.batch.observations(), 0)
 
     def _info(self, costs: FloatArray, distance: float | None = None) -> dict[str, Any]:
         if distance is None:
@@ -366,6 +385,13 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def _show_target(self) -> None:
         if self._target_mocap >= 0:  # (without a marker, self.data is already at q)
             pose_scene(self.kinematics, self.data, self._target_mocap, self.batch.q[0], self.batch.target[0])
+
+
+def row_observation(obs: np.ndarray | dict[str, np.ndarray], i: int) -> np.ndarray | dict[str, np.ndarray]:
+    """Row ``i`` of batched observations: of the array, or of each entry of a goal observation's dict."""
+    if isinstance(obs, dict):
+        return {key: value[i] for key, value in obs.items()}
+    return obs[i]
 
 
 def scene_camera(model: mujoco.MjModel) -> str | mujoco.MjvCamera:

@@ -8,6 +8,7 @@ from typing import Any
 import gymnasium as gym
 
 from rcc_gym.env_ids import ENV_IDS, MAX_EPISODE_STEPS, register_envs
+from rcc_gym.envs.goal import GoalArmReachEnv
 from rcc_gym.envs.reach import ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.robots.specs import ARM_3R, ARM_7R, ARM_7R_WALL, RobotSpec
@@ -63,6 +64,7 @@ def robot_spec(
     acceleration_limits: Any = None,
     task_axes: tuple[int, ...] = (0, 1, 2),
     obstacle_geoms: tuple[str, ...] = (),
+    arm_joints: int | None = None,
 ) -> tuple[RobotSpec, dict[str, Any]]:
     """The :class:`RobotSpec` of a named arm (or of your own) and its filter defaults (see :func:`make_env`)."""
     if robot is None:
@@ -75,6 +77,7 @@ def robot_spec(
             acceleration_limits,
             tuple(task_axes),
             tuple(obstacle_geoms),
+            arm_joints=arm_joints,
         )
         return spec, {}
     if robot in ROBOTS:
@@ -82,7 +85,15 @@ def robot_spec(
     raise InvalidConfigError(f"robot must be one of {sorted(ROBOTS)} or None, got {robot!r}")
 
 
-ROBOT_KWARGS = ("model_path", "ee_site", "velocity_limits", "acceleration_limits", "task_axes", "obstacle_geoms")
+ROBOT_KWARGS = (
+    "model_path",
+    "ee_site",
+    "velocity_limits",
+    "acceleration_limits",
+    "task_axes",
+    "obstacle_geoms",
+    "arm_joints",
+)
 """The keyword arguments of :func:`make_env` that describe your own arm (those of :func:`robot_spec`)."""
 
 
@@ -101,12 +112,13 @@ def make_env(
         safety_filter: one of :data:`FILTER_NAMES`; ``None`` or ``"none"`` gives the raw arm.
         filter_kwargs: options of the filter, over the paper's for that arm.
         kwargs: your own arm's ``model_path``, ``ee_site``, ``velocity_limits``,
-            ``acceleration_limits``, ``task_axes``, ``obstacle_geoms`` (see
-            :class:`~rcc_gym.robots.specs.RobotSpec`); the rest is passed to
-            :class:`~rcc_gym.envs.reach.ArmReachEnv`.
+            ``acceleration_limits``, ``task_axes``, ``obstacle_geoms``,
+            ``arm_joints`` (see :class:`~rcc_gym.robots.specs.RobotSpec`); the
+            rest is passed to :class:`~rcc_gym.envs.reach.ArmReachEnv`
+            (:class:`~rcc_gym.envs.goal.GoalArmReachEnv` for ``observation_type="goal"``).
     """
     spec, defaults = robot_spec(robot, **{k: kwargs.pop(k) for k in ROBOT_KWARGS if k in kwargs})
-    env = ArmReachEnv(spec, **kwargs)
+    env = (GoalArmReachEnv if kwargs.get("observation_type") == "goal" else ArmReachEnv)(spec, **kwargs)
     if safety_filter is None or safety_filter == "none":
         return env
     filters = _filters()

@@ -45,7 +45,7 @@ from gymnasium.vector.utils import batch_space
 
 from rcc_gym.control.limits import FloatArray, JointLimits
 from rcc_gym.envs.arm_batch import COST_KINDS, ArmBatch
-from rcc_gym.envs.reach import pose_scene, scene_camera, target_mocap
+from rcc_gym.envs.reach import pose_scene, row_observation, scene_camera, target_mocap
 from rcc_gym.errors import InvalidConfigError
 
 BATCHED_FILTERS = ("none", "clip", "intuitive", "rcc")
@@ -96,7 +96,9 @@ class ArmReachVectorEnv(VectorEnv):
         env_kwargs: the arguments of :func:`~rcc_gym.envs.registration.make_env`
             for the arm (``model_path``, ...) and of :class:`~rcc_gym.envs.reach.ArmReachEnv`
             (``action_type``, ``dt``, ...). ``render_mode`` may be ``None`` or
-            ``"rgb_array"`` (one frame per env).
+            ``"rgb_array"`` (one frame per env). ``observation_type="goal"``
+            is :class:`~rcc_gym.envs.goal.GoalArmReachVectorEnv`'s (observations:
+            a dict of (N, ...) arrays).
 
     Attributes:
         batch: the :class:`~rcc_gym.envs.arm_batch.ArmBatch` of the N envs.
@@ -164,6 +166,10 @@ class ArmReachVectorEnv(VectorEnv):
         self._frame_size = (int(render.get("height", 480)), int(render.get("width", 480)))
         self._renderer: mujoco.Renderer | None = None
         b = self.batch
+        if b.observation_type == "goal" and not hasattr(self, "compute_reward"):
+            raise InvalidConfigError(
+                "observation_type='goal' needs compute_reward: build GoalArmReachVectorEnv (gym.make_vec does)"
+            )
         self.metadata = {
             "render_modes": ["rgb_array"],
             "render_fps": int(round(1.0 / b.dt)),
@@ -253,7 +259,7 @@ class ArmReachVectorEnv(VectorEnv):
                 starts[row], target_qs[row] = pool.starts[k], pool.target_configurations[k]
                 targets[row] = b.forward_one(pool.target_configurations[k])
                 continue
-            starts[row] = q_opt if q_opt is not None else b.free_configuration(rng)
+            starts[row] = q_opt if q_opt is not None else b.start(rng)
             if t_opt is not None:
                 targets[row], target_qs[row] = t_opt, np.nan
             else:
@@ -354,7 +360,7 @@ class ArmReachVectorEnv(VectorEnv):
             obs = b.observations()
             finals = np.full(big_n, None, dtype=object)
             for i in ended:
-                finals[i] = final_obs[i]
+                finals[i] = row_observation(final_obs, i)
             infos = {
                 "final_obs": finals,
                 "_final_obs": done.copy(),
@@ -458,5 +464,12 @@ class ArmReachVectorEnv(VectorEnv):
 
 
 def make_vector_env(num_envs: int = 1, **kwargs: Any) -> ArmReachVectorEnv:
-    """The ``vector_entry_point`` of the registered ids: ``gym.make_vec(id, N, vectorization_mode=...)``."""
+    """The ``vector_entry_point`` of the registered ids: ``gym.make_vec(id, N, vectorization_mode=...)``.
+
+    ``observation_type="goal"`` gives a :class:`~rcc_gym.envs.goal.GoalArmReachVectorEnv`.
+    """
+    if kwargs.get("observation_type") == "goal":
+        from rcc_gym.envs.goal import GoalArmReachVectorEnv
+
+        return GoalArmReachVectorEnv(num_envs, **kwargs)
     return ArmReachVectorEnv(num_envs, **kwargs)

@@ -7,7 +7,10 @@ distances and closest points between link capsules and obstacles
 other than the env's (``q_b``, ``q_stop``) are evaluated on a separate
 ``MjData``, so the env's state is never disturbed.
 
-The arm's joints must be hinges and be the first ``n`` entries of ``qpos``.
+The arm's joints must be hinges and be the first ``n`` entries of ``qpos``
+(and of the velocities). A model may have other joints after them — a
+gripper's, the scene's (``arm_joints``): they stay at the model's reference
+configuration ``qpos0``.
 """
 
 from __future__ import annotations
@@ -34,6 +37,8 @@ class ArmKinematics:
         ee_site: name of the end-effector site.
         task_axes: end-effector coordinates of the task (``(0, 1)`` for a planar arm).
         obstacle_geoms: names of static geoms to keep clear of.
+        arm_joints: the arm is the model's first ``arm_joints`` joints; every
+            joint by default. Any later joints are held at ``qpos0``.
     """
 
     def __init__(
@@ -42,12 +47,25 @@ class ArmKinematics:
         ee_site: str,
         task_axes: Sequence[int] = (0, 1, 2),
         obstacle_geoms: Sequence[str] = (),
+        arm_joints: int | None = None,
     ) -> None:
         self.model = model
-        self.n = int(model.njnt)
-        if self.n == 0 or np.any(model.jnt_type != mujoco.mjtJoint.mjJNT_HINGE):
-            raise InvalidConfigError("model must have at least one joint, and every joint must be a hinge")
-        if not np.array_equal(model.jnt_qposadr, np.arange(self.n)):
+        if arm_joints is None:
+            self.n = int(model.njnt)
+        elif isinstance(arm_joints, int | np.integer) and not isinstance(arm_joints, bool) and arm_joints >= 1:
+            if arm_joints > model.njnt:
+                raise InvalidConfigError(
+                    f"arm_joints must be at most the model's {model.njnt} joints, got {arm_joints}"
+                )
+            self.n = int(arm_joints)
+        else:
+            raise InvalidConfigError(f"arm_joints must be an integer >= 1 or None, got {arm_joints!r}")
+        if self.n == 0 or np.any(model.jnt_type[: self.n] != mujoco.mjtJoint.mjJNT_HINGE):
+            raise InvalidConfigError("model must have at least one joint, and every arm joint must be a hinge")
+        if not (
+            np.array_equal(model.jnt_qposadr[: self.n], np.arange(self.n))
+            and np.array_equal(model.jnt_dofadr[: self.n], np.arange(self.n))
+        ):
             raise InvalidConfigError("the arm's joints must be the first n entries of qpos")
         self.site = _lookup(model, mujoco.mjtObj.mjOBJ_SITE, ee_site, "ee_site")
         self.task_axes = np.array(task_axes, dtype=int)
@@ -67,9 +85,9 @@ class ArmKinematics:
 
     def position_limits(self) -> tuple[FloatArray, FloatArray]:
         """Joint ranges of the model [rad], shapes (n,); unlimited joints are an error."""
-        if not np.all(self.model.jnt_limited):
+        if not np.all(self.model.jnt_limited[: self.n]):
             raise InvalidConfigError("every arm joint needs a range (position limits)")
-        rng = np.array(self.model.jnt_range, dtype=float)
+        rng = np.array(self.model.jnt_range[: self.n], dtype=float)
         return rng[:, 0].copy(), rng[:, 1].copy()
 
     def joint_limits(self, velocity: object, acceleration: object) -> JointLimits:
@@ -155,11 +173,11 @@ class ArmKinematics:
         return np.array(moving, dtype=int)
 
     def _joint_chain(self, body: int) -> list[int]:
-        """Joints that move ``body``, from the base outward."""
+        """Arm joints that move ``body``, from the base outward (the held joints left out)."""
         chain: list[int] = []
         while body > 0:
             start, count = self.model.body_jntadr[body], self.model.body_jntnum[body]
-            chain[:0] = list(range(start, start + count))
+            chain[:0] = [j for j in range(start, start + count) if j < self.n]
             body = self.model.body_parentid[body]
         return chain
 

@@ -30,6 +30,9 @@ class RobotSpec:
         task_axes: indices of the controlled end-effector coordinates.
         obstacle_geoms: names of static obstacle geoms (the wall).
         ee_speed: end-effector speed [m/s] of an operational action of norm 1 per axis.
+        arm_joints: the arm is the model's first ``arm_joints`` joints (hinges);
+            ``None``: every joint. Later joints (a gripper's, the scene's) are
+            held at the model's ``qpos0``.
     """
 
     model_path: str
@@ -39,6 +42,7 @@ class RobotSpec:
     task_axes: tuple[int, ...] = (0, 1, 2)
     obstacle_geoms: tuple[str, ...] = field(default_factory=tuple)
     ee_speed: float = 0.5
+    arm_joints: int | None = None
 
 
 ARM_3R = RobotSpec(

@@ -19,6 +19,9 @@ Example::
 
     python -m train --algo sac --env RCC-3R-Reach-v0 --safety-filter none \
         --timesteps 50000 --seed 0 --out runs/train/sac-3r-none-s0
+
+``--algo her`` trains SAC with SB3's ``HerReplayBuffer`` on the goal-conditioned
+observation (``observation_type="goal"``, :mod:`rcc_gym.envs.goal`).
 """
 
 from __future__ import annotations
@@ -37,7 +40,14 @@ import rcc_gym
 from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.train.curriculum import greedy_misses, parse_hard_starts
-from rcc_gym.train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
+from rcc_gym.train.hyperparams import (
+    ALGOS,
+    load_hyperparams,
+    model_class,
+    parse_normalize,
+    parse_overrides,
+    to_algo_kwargs,
+)
 from rcc_gym.wrappers import ActionRepeat
 
 EVAL_SEED_OFFSET = 1_000_000
@@ -74,6 +84,18 @@ def _positive(name: str, value: int | None) -> None:
         raise InvalidConfigError(f"{name} must be >= 1, got {value}")
 
 
+def _check_her(env_kwargs: dict[str, Any], vec_env: str, action_repeat: int) -> None:
+    """``HerReplayBuffer`` relabels goals: it needs the goal observation, single envs, one period per action."""
+    if env_kwargs.get("observation_type") != "goal":
+        raise InvalidConfigError("HerReplayBuffer needs env_kwargs: {observation_type: goal} (rcc_gym.envs.goal)")
+    if vec_env != "dummy":
+        raise InvalidConfigError("HerReplayBuffer needs vec_env: dummy (it calls each env's compute_reward)")
+    if action_repeat != 1:
+        raise InvalidConfigError(
+            "HerReplayBuffer needs action_repeat: 1 (the summed reward of a held action is no goal's reward)"
+        )
+
+
 def train(args: argparse.Namespace) -> dict[str, Any]:
     """Train as ``args`` says, write the outputs into ``args.out`` and return the metrics.
 
@@ -89,7 +111,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     (its full result), ``hyperparams``, ``versions``.
     """
     import torch
-    from stable_baselines3 import PPO, SAC
+    from stable_baselines3 import PPO, SAC, HerReplayBuffer
     from stable_baselines3.common.callbacks import CallbackList, CheckpointCallback
     from stable_baselines3.common.env_util import make_vec_env
     from stable_baselines3.common.logger import configure
@@ -130,8 +152,10 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         raise InvalidConfigError("hard_starts needs vec_env: batched (the batched env replays the pool)")
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
     env_kwargs |= block.get("env_kwargs") or {}
-    algo_cls = {"ppo": PPO, "sac": SAC}[args.algo]
+    algo_cls = {"ppo": PPO, "sac": SAC}[model_class(args.algo, block)]
     algo_kwargs = to_algo_kwargs(algo_cls, block)
+    if algo_kwargs.get("replay_buffer_class") is HerReplayBuffer:
+        _check_her(env_kwargs, vec_env, action_repeat)
     normalize = parse_normalize(block)
     for old in ("tb", "checkpoints"):  # outputs of an overwritten run, not to be mixed with this one's
         shutil.rmtree(out / old, ignore_errors=True)

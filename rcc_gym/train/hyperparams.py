@@ -18,6 +18,7 @@ key                       meaning
                           observations and returns), or its options as a mapping or a
                           ``"dict(norm_obs=True, norm_reward=False)"`` string; ``gamma``
                           is the block's. Default ``false``.
+``model_class``           the SB3 algorithm of a ``her`` block: ``sac`` (:data:`MODEL_CLASSES`)
 ``hard_starts``           ``{episodes: E, fraction: f}``: a start curriculum
                           (:mod:`rcc_gym.train.curriculum`): training resets replay, with
                           probability ``f``, the episodes among ``E`` that a greedy
@@ -28,6 +29,12 @@ Values in zoo notation are converted: ``policy_kwargs`` may be a string such
 as ``"dict(net_arch=[256, 256], activation_fn=nn.ReLU)"`` (parsed without
 ``eval``: literals, ``dict(...)`` and ``nn.<Module>`` names only) and a
 schedule may be ``"lin_3e-4"`` (linear decay from 3e-4 to 0 over training).
+``replay_buffer_class`` names a buffer of :data:`REPLAY_BUFFERS` (``HerReplayBuffer``,
+which needs ``env_kwargs: {observation_type: goal}``) and
+``replay_buffer_kwargs`` is parsed as ``policy_kwargs`` is.
+
+The ``her`` blocks are SAC (``model_class``) with SB3's ``HerReplayBuffer`` on
+the goal-conditioned observation (:mod:`rcc_gym.envs.goal`).
 """
 
 from __future__ import annotations
@@ -43,8 +50,14 @@ import yaml
 
 from rcc_gym.errors import InvalidConfigError
 
-ALGOS = ("ppo", "sac")
-"""Algorithms this package trains."""
+ALGOS = ("ppo", "sac", "her")
+"""Algorithms this package trains (blocks of the file): ``her`` is an off-policy algorithm with HER."""
+
+MODEL_CLASSES = ("sac",)
+"""Values of a ``her`` block's ``model_class``."""
+
+REPLAY_BUFFERS = ("HerReplayBuffer",)
+"""Values of ``replay_buffer_class``: SB3's buffers by name."""
 
 OWN_KEYS = (
     "policy",
@@ -55,6 +68,7 @@ OWN_KEYS = (
     "vec_env",
     "normalize",
     "hard_starts",
+    "model_class",
 )
 """Keys of a block that are not passed to the algorithm's constructor."""
 
@@ -136,14 +150,42 @@ def to_algo_kwargs(algo_cls: type, block: dict[str, Any]) -> dict[str, Any]:
             continue
         if key not in accepted:
             raise HyperparamsError(f"{algo_cls.__name__} has no hyperparameter {key!r}; allowed: {sorted(accepted)}")
-        if key == "policy_kwargs":
-            value = parse_policy_kwargs(value)
+        if key in ("policy_kwargs", "replay_buffer_kwargs"):
+            value = parse_policy_kwargs(value, key)
+        elif key == "replay_buffer_class":
+            value = parse_replay_buffer(value)
         elif key in SCHEDULE_KEYS:
             value = parse_schedule(key, value)
         elif key == "train_freq" and isinstance(value, list):
             value = tuple(value)
         kwargs[key] = value
     return kwargs
+
+
+def model_class(algo: str, block: dict[str, Any]) -> str:
+    """The SB3 algorithm of ``algo``'s block: ``algo`` itself, or a ``her`` block's ``model_class``.
+
+    Raises:
+        HyperparamsError: a ``her`` block without a ``model_class`` of :data:`MODEL_CLASSES`,
+            or a ``model_class`` in another block.
+    """
+    value = block.get("model_class")
+    if algo != "her":
+        if value is not None:
+            raise HyperparamsError(f"model_class is a key of her blocks, not of {algo!r} blocks")
+        return algo
+    if value not in MODEL_CLASSES:
+        raise HyperparamsError(f"her: model_class must be one of {MODEL_CLASSES}, got {value!r}")
+    return str(value)
+
+
+def parse_replay_buffer(value: Any) -> type:
+    """SB3's replay buffer class named by ``value`` (one of :data:`REPLAY_BUFFERS`)."""
+    if value not in REPLAY_BUFFERS:
+        raise HyperparamsError(f"replay_buffer_class must be one of {REPLAY_BUFFERS}, got {value!r}")
+    from stable_baselines3 import HerReplayBuffer
+
+    return HerReplayBuffer
 
 
 def parse_normalize(block: dict[str, Any]) -> dict[str, Any] | None:
@@ -199,12 +241,13 @@ def parse_schedule(key: str, value: Any) -> Any:
     return value
 
 
-def parse_policy_kwargs(value: Any) -> dict[str, Any]:
+def parse_policy_kwargs(value: Any, key: str = "policy_kwargs") -> dict[str, Any]:
     """``policy_kwargs`` from a dict or a zoo string like ``"dict(net_arch=[64, 64], activation_fn=nn.Tanh)"``.
 
     Strings are parsed with :mod:`ast`, never evaluated: only literals,
     ``dict(key=...)`` calls and ``nn.<Module>`` names are accepted. In a dict,
     an ``activation_fn`` given as ``"nn.Tanh"`` or ``"Tanh"`` is resolved too.
+    ``key``: the block's key, for the messages (``replay_buffer_kwargs`` is read the same way).
     """
     if value is None:
         return {}
@@ -212,10 +255,10 @@ def parse_policy_kwargs(value: Any) -> dict[str, Any]:
         try:
             tree = ast.parse(value, mode="eval")
         except SyntaxError as exc:
-            raise HyperparamsError(f"policy_kwargs: cannot parse {value!r}: {exc.msg}") from exc
+            raise HyperparamsError(f"{key}: cannot parse {value!r}: {exc.msg}") from exc
         value = _literal(tree.body, value)
     if not isinstance(value, dict):
-        raise HyperparamsError(f"policy_kwargs must be a mapping, got {value!r}")
+        raise HyperparamsError(f"{key} must be a mapping, got {value!r}")
     out = dict(value)
     if isinstance(out.get("activation_fn"), str):
         out["activation_fn"] = _nn_module(out["activation_fn"].removeprefix("nn."), value)

@@ -69,3 +69,38 @@ ppo:
     env_kwargs:            # bonus 0.1 with the decay: 0.84 / 0.83 (seeds 0 / 1); constant lr: 0.66 / 0.73
       success_bonus: 0.1
       filter_kwargs: {displaced: damped_centre}
+
+# HER (--algo her): SAC with SB3's HerReplayBuffer on the goal-conditioned observation
+# (observation_type: goal, rcc_gym/envs/goal.py). Each stored transition is replayed with
+# 4 goals that the same episode reached later ("future"), its reward recomputed by the env's
+# compute_reward, which is exactly the step's reward (distance and success bonus). SB3's
+# DummyVecEnv of 4 single envs (HER calls compute_reward through env_method); the rest as
+# the sac block, with the PPO recipe's success bonus of 1 and, through the filter, its q_b
+# (the damped centre; a raw run ignores filter options).
+# Results: docs/rl.md, "Goal-conditioned observations and HER".
+her:
+  RCC-3R-Reach-v0: &her
+    model_class: sac
+    n_timesteps: 400000
+    policy: MultiInputPolicy
+    n_envs: 4
+    learning_rate: 1.0e-3
+    buffer_size: 1000000
+    learning_starts: 1500    # HER samples whole episodes: after the 4 envs' first (4 x 300 steps)
+    batch_size: 256
+    tau: 0.02
+    gamma: 0.98
+    train_freq: 1
+    gradient_steps: 1
+    ent_coef: auto
+    replay_buffer_class: HerReplayBuffer
+    replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future')"
+    policy_kwargs: "dict(net_arch=[128, 128])"
+    env_kwargs:
+      observation_type: goal
+      success_bonus: 1.0
+      filter_kwargs: {displaced: damped_centre}
+  RCC-7R-Reach-v0:
+    <<: *her
+  RCC-7R-Wall-v0:
+    <<: *her
