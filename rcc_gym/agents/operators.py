@@ -213,7 +213,9 @@ class PolicyAgent:
         errors: list[str] = []
         for algo in (SAC, PPO):
             try:
-                self.model: Any = algo.load(path, device="cpu")
+                # A replay buffer is of no use to act, and a HerReplayBuffer could not be built without the
+                # training env: load SAC models (HER or not) with a plain one.
+                self.model: Any = algo.load(path, device="cpu", custom_objects=_NO_REPLAY_BUFFER)
                 break
             except Exception as exc:  # noqa: BLE001 - try the next algorithm, report all at the end
                 errors.append(f"{algo.__name__}: {exc}")
@@ -234,6 +236,10 @@ class PolicyAgent:
             self._held, self._age = np.asarray(action, dtype=np.float32), 0
         self._age += 1
         return self._held.copy()
+
+
+_NO_REPLAY_BUFFER = {"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1}
+"""What ``PolicyAgent`` loads in place of a saved model's replay buffer settings (SB3 ``custom_objects``)."""
 
 
 def training_env_options(path: str, safety_filter: str) -> dict[str, Any]:

@@ -40,14 +40,24 @@ def test_gymnasium_check_env(env_id: str, safety_filter: str | None) -> None:
 
 
 @pytest.mark.parametrize("env_id", ALL_IDS)
-def test_sb3_check_env(env_id: str) -> None:
-    """SB3's checker sees a goal env (it has compute_reward) and checks the keys and the reward."""
-    env = goal_env(env_id)
+@pytest.mark.parametrize("safety_filter", ["rcc", None])
+def test_sb3_check_env(env_id: str, safety_filter: str | None) -> None:
+    """SB3's checker sees a goal env (it has compute_reward) and checks the keys and the reward.
+
+    It detects a goal env on ``env.unwrapped`` but then calls ``env.compute_reward`` on the env
+    it was given, which Gymnasium >= 1.0 wrappers (gym.make's TimeLimit) no longer forward: on
+    the made env it stops there, whatever the env. The check of the env itself passes; SB3's
+    HerReplayBuffer reaches the method through ``env_method`` (get_wrapper_attr), see
+    tests/train/test_train_her.py.
+    """
+    env = goal_env(env_id, safety_filter=safety_filter)
     assert isinstance(env.unwrapped, GoalArmReachEnv)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        sb3_check_env(env, warn=True)
         sb3_check_env(env.unwrapped, warn=True)
+        with pytest.raises(AttributeError, match="'TimeLimit' object has no attribute 'compute_reward'"):
+            sb3_check_env(env, warn=True)
+    assert env.get_wrapper_attr("compute_reward") == env.unwrapped.compute_reward
     env.close()
 
 

@@ -107,6 +107,7 @@ def test_arm_joints_and_start_keyframe_are_checked() -> None:
 
 KEYED_ARM = """
 <mujoco>
+  <compiler angle="radian"/>
   <worldbody>
     <body>
       <joint name="j1" type="hinge" axis="0 0 1" range="-1 1"/>

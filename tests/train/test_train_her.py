@@ -1,0 +1,92 @@
+"""`python -m train --algo her`: SAC with SB3's HerReplayBuffer on the goal observation, through the filter."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("stable_baselines3")
+
+from stable_baselines3 import SAC, HerReplayBuffer  # noqa: E402
+
+from rcc_gym.agents import PolicyAgent, training_env_options  # noqa: E402
+from rcc_gym.envs import COST_KINDS  # noqa: E402
+from rcc_gym.evaluation import evaluate  # noqa: E402
+from rcc_gym.train.cli import main  # noqa: E402
+from rcc_gym.train.hyperparams import HyperparamsError, load_hyperparams, to_algo_kwargs  # noqa: E402
+
+ENV = "RCC-3R-Reach-v0"
+# One env, so that the first episode (300 steps) ends before learning starts; tiny net and batches.
+FAST = ["learning_starts=320", "batch_size=64", "buffer_size=5000", "policy_kwargs=dict(net_arch=[32, 32])"]
+
+
+def _argv(out: Path, *extra: str, timesteps: int = 640) -> list[str]:
+    argv = ["--algo", "her", "--env", ENV, "--timesteps", str(timesteps), "--seed", "0", "--n-envs", "1"]
+    argv += ["--out", str(out), "--eval-freq", "320", "--eval-episodes", "1", "--final-eval-episodes", "2"]
+    return [*argv, "--no-progress-bar", *extra]
+
+
+def test_her_smoke_run_through_the_filter(tmp_path: Path) -> None:
+    """A few hundred steps of HER training: learning steps with relabelled goals, no violation, a policy that loads."""
+    assert main(_argv(tmp_path, "--hyperparams", *FAST)) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["algo"] == "her" and metrics["timesteps"] == 640
+    assert metrics["env_kwargs"]["observation_type"] == "goal"
+    assert metrics["train_steps_counted"] == 640
+    assert metrics["violations_train"] == dict.fromkeys(COST_KINDS, 0)
+    assert metrics["violations_eval"] == dict.fromkeys(COST_KINDS, 0)
+    with pytest.raises(AssertionError, match="You must pass an environment when using `HerReplayBuffer`"):
+        SAC.load(tmp_path / "model.zip", device="cpu")  # SB3 builds the buffer on load; PolicyAgent need not
+    model = PolicyAgent(None, str(tmp_path / "model.zip")).model
+    assert set(model.observation_space.spaces) == {"observation", "achieved_goal", "desired_goal"}
+    assert model.num_timesteps == 640
+    progress = (tmp_path / "tb" / "progress.csv").read_text().splitlines()
+    header = progress[0].split(",")
+    updates = [row.split(",")[header.index("train/n_updates")] for row in progress[1:]]
+    assert max(int(float(u)) for u in updates if u) > 0  # gradient steps ran on HER samples
+    # The policy replays as trained (goal observation) through `rcc-gym eval`'s path.
+    assert training_env_options(str(tmp_path / "model.zip"), "rcc")["observation_type"] == "goal"
+    result = evaluate(ENV, "rcc", str(tmp_path / "model.zip"), episodes=1)
+    assert result["violating_steps"] == 0 and result["steps"] == 300
+
+
+def test_the_recipe_is_sac_with_her_on_the_goal_observation() -> None:
+    for env_id in ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0"):
+        block = load_hyperparams("her", env_id)
+        assert block["model_class"] == "sac" and block["policy"] == "MultiInputPolicy"
+        assert block["env_kwargs"]["observation_type"] == "goal"
+        assert block["learning_starts"] > block["n_envs"] * 300  # HER samples finished episodes only
+        kwargs = to_algo_kwargs(SAC, block)
+        assert kwargs["replay_buffer_class"] is HerReplayBuffer
+        assert kwargs["replay_buffer_kwargs"] == {"n_sampled_goal": 4, "goal_selection_strategy": "future"}
+    assert "replay_buffer_class" not in load_hyperparams("sac", ENV)  # the plain SAC recipe is unchanged
+
+
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        (["model_class=ppo"], "model_class must be one of"),
+        (["replay_buffer_class=DictReplayBuffer"], "replay_buffer_class must be one of"),
+        (["env_kwargs={observation_type: flat}"], "HerReplayBuffer needs env_kwargs: {observation_type: goal}"),
+        (["vec_env=batched"], "HerReplayBuffer needs vec_env: dummy"),
+        (["action_repeat=2"], "HerReplayBuffer needs action_repeat: 1"),
+    ],
+)
+def test_her_misconfigurations_are_refused(
+    tmp_path: Path, overrides: list[str], message: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    with pytest.raises(SystemExit):
+        main(_argv(tmp_path, "--hyperparams", *overrides, timesteps=64))
+    assert message in capsys.readouterr().err
+
+
+def test_model_class_belongs_to_her_blocks() -> None:
+    from rcc_gym.train.hyperparams import model_class
+
+    assert model_class("sac", {}) == "sac"
+    with pytest.raises(HyperparamsError, match="model_class is a key of her blocks"):
+        model_class("sac", {"model_class": "sac"})
+    with pytest.raises(HyperparamsError, match=r"her: model_class must be one of \('sac',\)"):
+        model_class("her", {})
