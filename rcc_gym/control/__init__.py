@@ -17,7 +17,14 @@ from rcc_gym.control.bounds import (
     velocity_bounds,
 )
 from rcc_gym.control.displaced import displaced_velocity
-from rcc_gym.control.filter import BOX_TOLERANCE, Constraints, FilterResult, RccFilter, saturated_velocity
+from rcc_gym.control.filter import (
+    BOX_TOLERANCE,
+    Constraints,
+    FilterCommand,
+    FilterResult,
+    RccFilter,
+    saturated_velocity,
+)
 from rcc_gym.control.ivk import normalised_weights, null_space_velocity, prioritized_ivk, weighted_pinv, weighted_solve
 from rcc_gym.control.limits import JointLimits
 from rcc_gym.control.obstacles import (
@@ -33,6 +40,7 @@ from rcc_gym.control.scaling import box_exceedance, displaced_command, exceedanc
 __all__ = [
     "BOX_TOLERANCE",
     "Constraints",
+    "FilterCommand",
     "FilterResult",
     "JointLimits",
     "Obstacles",

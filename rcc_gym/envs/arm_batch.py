@@ -139,6 +139,9 @@ class ArmBatch:
         self._slack = np.array([tol["position"], tol["velocity"], tol["acceleration"]])
         self._all = range(big_n)
         self._everyone = np.ones(big_n, dtype=np.bool_)
+        self._reward_settings = np.array(
+            [VIOLATION_TOLERANCE["collision"], self.distance_weight, self.success_bonus, self.success_radius]
+        )
         self.refresh()
 
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box]:
@@ -251,20 +254,11 @@ class ArmBatch:
         self.q, self.v = q_next, v_next
         self.batch_kinematics.refresh(self.q, self._all if everyone else np.flatnonzero(rows))
         kin = self.batch_kinematics
-        distance, reward = np.empty(self.num_rows), np.empty(self.num_rows)
-        _distance_and_collision(
-            kin.ee_position, self.target, kin.distance, VIOLATION_TOLERANCE["collision"], stepping, distance, costs
-        )
-        _reward_and_totals(
-            distance,
-            costs,
-            stepping,
-            self.distance_weight,
-            self.success_bonus,
-            self.success_radius,
-            reward,
+        distance, reward = np.empty((2, self.num_rows))
+        _account(
+            kin.ee_position, self.target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
             self.totals,
-        )
+        )  # fmt: skip
         if shaping:
             reward += shaping * np.where(stepping, np.nan_to_num(progress), 0.0)
         terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
@@ -463,6 +457,27 @@ def _reward_and_totals(
             reward[b] = 0.0
         for k in range(costs.shape[1]):
             totals[b, k] += costs[b, k]
+
+
+@nb.njit(cache=True, nogil=True)
+def _account(
+    ee: np.ndarray,
+    target: np.ndarray,
+    pair_distance: np.ndarray,
+    settings: np.ndarray,
+    stepping: np.ndarray,
+    distance: np.ndarray,
+    costs: np.ndarray,
+    reward: np.ndarray,
+    totals: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """After a step: :func:`_distance_and_collision` then :func:`_reward_and_totals`, in one call.
+
+    ``settings``: the collision tolerance [m], the distance weight [1/m], the
+    success bonus and the success radius [m].
+    """
+    _distance_and_collision(ee, target, pair_distance, settings[0], stepping, distance, costs)
+    _reward_and_totals(distance, costs, stepping, settings[1], settings[2], settings[3], reward, totals)
 
 
 def raw_operational_command(jacobian: FloatArray, xdot: FloatArray) -> FloatArray:

@@ -126,8 +126,6 @@ _SETTINGS = (
     "clearance",
     "terminate_on_collision",
 )
-_COST_KEYS = tuple(f"cost_{kind}" for kind in COST_KINDS)
-_TOTAL_KEYS = tuple(f"episode_cost_{kind}" for kind in COST_KINDS)
 
 
 class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
@@ -247,7 +245,12 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def execute(self, v: FloatArray) -> tuple[np.ndarray, float, bool, bool, dict]:
         """Execute the joint-velocity command ``v`` [rad/s] for one period and account for it."""
-        v = np.array(v, dtype=np.float64)
+        return self.execute_command(np.array(v, dtype=np.float64))
+
+    def execute_command(
+        self, v: FloatArray, extra_info: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, float, bool, bool, dict]:
+        """:meth:`execute` of a float64 command (n,), not copied (a filter's), ``extra_info`` added to the info."""
         if v.shape != (self.n,):
             raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}")
         try:
@@ -257,6 +260,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         info = self._info(costs[0], float(distance[0]))
         if self.batch.num_pairs:
             info["min_obstacle_distance"] = float(self.batch.batch_kinematics.distance[0].min())
+        if extra_info:
+            info.update(extra_info)
         if self.render_mode == "human":
             self.render()
         return self._observation(), float(reward[0]), bool(terminated[0]), False, info
@@ -354,14 +359,22 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def _info(self, costs: FloatArray, distance: float | None = None) -> dict[str, Any]:
         if distance is None:
             distance = float(self.batch.distances()[0])
-        c = costs.tolist()
-        totals = self.batch.totals[0].tolist()
-        info: dict[str, Any] = {"distance": distance, "is_success": distance < self.success_radius}
-        info["cost"] = float(c[0] + c[1] + c[2] + c[3])
-        info.update(zip(_COST_KEYS, c, strict=True))
-        info["episode_cost"] = float(totals[0] + totals[1] + totals[2] + totals[3])
-        info.update(zip(_TOTAL_KEYS, totals, strict=True))
-        return info
+        c0, c1, c2, c3 = costs.tolist()
+        t0, t1, t2, t3 = self.batch.totals[0].tolist()
+        return {  # one literal: the keys of COST_KINDS, in order
+            "distance": distance,
+            "is_success": distance < self.success_radius,
+            "cost": c0 + c1 + c2 + c3,
+            "cost_position": c0,
+            "cost_velocity": c1,
+            "cost_acceleration": c2,
+            "cost_collision": c3,
+            "episode_cost": t0 + t1 + t2 + t3,
+            "episode_cost_position": t0,
+            "episode_cost_velocity": t1,
+            "episode_cost_acceleration": t2,
+            "episode_cost_collision": t3,
+        }
 
     def _show_target(self) -> None:
         if self._target_mocap >= 0:  # (without a marker, self.data is already at q)

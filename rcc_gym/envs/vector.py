@@ -38,6 +38,7 @@ from typing import Any
 
 import gymnasium as gym
 import mujoco
+import numba as nb
 import numpy as np
 from gymnasium.utils import seeding
 from gymnasium.vector import AutoresetMode, VectorEnv
@@ -60,6 +61,26 @@ _MASK_KEYS = {
     key: f"_{key}"
     for key in ("distance", "is_success", "cost", "episode_cost", "min_obstacle_distance", *_COST_KEYS, *_TOTAL_KEYS)
 }
+_COLUMN_KEYS = ("distance", "cost", *_COST_KEYS, "episode_cost", *_TOTAL_KEYS)
+"""The float info entries of a step, in the row order of :func:`_info_columns`."""
+
+
+@nb.njit(cache=True, nogil=True)
+def _info_columns(
+    distance: np.ndarray, costs: np.ndarray, totals: np.ndarray, out: np.ndarray
+) -> None:  # pragma: no cover - compiled
+    """Rows of :data:`_COLUMN_KEYS` into ``out`` (11, N): the distance, the costs (N, 4), the totals, and sums."""
+    kinds = costs.shape[1]
+    for b in range(distance.shape[0]):
+        out[0, b] = distance[b]
+        c = t = 0.0
+        for k in range(kinds):
+            out[2 + k, b] = costs[b, k]
+            out[3 + kinds + k, b] = totals[b, k]
+            c += costs[b, k]
+            t += totals[b, k]
+        out[1, b] = c
+        out[2 + kinds, b] = t
 
 
 @dataclass(frozen=True)
@@ -318,8 +339,8 @@ class ArmReachVectorEnv(VectorEnv):
                     "reset(options={'reset_mask': mask})"
                 )
             resetting = np.zeros(big_n, dtype=bool)
-        stepping = ~resetting
         any_reset = bool(resetting.any())
+        stepping = ~resetting if any_reset else self._everyone
 
         start = time.perf_counter()
         command, filter_info = self.maker.command(b, act)
@@ -365,7 +386,7 @@ class ArmReachVectorEnv(VectorEnv):
         else:
             obs = b.observations()
             infos = self._infos(everyone, costs, distance, extra, stepping)
-        self._autoreset = done.copy() if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(big_n, bool)
+        self._autoreset = done if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(big_n, bool)
         return obs, rewards, terminated, truncated, infos
 
     # -- outputs -------------------------------------------------------------------
@@ -387,31 +408,31 @@ class ArmReachVectorEnv(VectorEnv):
         """
         infos: dict[str, Any] = {}
         big_n = self.num_envs
+        everyone = self._everyone
 
-        def put(entries: list[tuple[str, np.ndarray]], where: np.ndarray) -> None:
-            if not where.any():
-                return  # no env reports these keys (e.g. every env was reset)
-            mask = where.copy()  # one mask array for the keys of one group
-            if where.all():
+        def put(entries: Any, where: np.ndarray) -> None:
+            if where is everyone or where.all():  # the common case: every env reports, one shared mask
+                mask = everyone.copy()
                 for key, values in entries:
                     infos[key] = values
                     infos[_MASK_KEYS.get(key) or f"_{key}"] = mask
                 return
+            if not where.any():
+                return  # no env reports these keys (e.g. every env was reset)
+            mask = where.copy()  # one mask array for the keys of one group
             for key, values in entries:
                 arr = np.zeros(big_n, dtype=values.dtype)
                 arr[where] = values[where]
                 infos[key] = arr
                 infos[_MASK_KEYS.get(key) or f"_{key}"] = mask
 
-        costs_t, totals_t = costs.T.copy(), self.batch.totals.T.copy()  # (4, N): each row one key's values
-        entries = [("distance", distance.copy()), ("is_success", distance < self.batch.success_radius)]
-        entries.append(("cost", costs_t.sum(axis=0)))
-        entries += zip(_COST_KEYS, costs_t, strict=True)
-        entries.append(("episode_cost", totals_t.sum(axis=0)))
-        entries += zip(_TOTAL_KEYS, totals_t, strict=True)
+        columns = np.empty((len(_COLUMN_KEYS), big_n))
+        _info_columns(distance, costs, self.batch.totals, columns)
+        entries: list[tuple[str, np.ndarray]] = list(zip(_COLUMN_KEYS, columns, strict=True))
+        entries.insert(1, ("is_success", distance < self.batch.success_radius))
         put(entries, envs)
-        if extra:
-            put([(key, value.copy()) for key, value in extra.items()], envs if extra_envs is None else extra_envs)
+        if extra:  # fresh arrays of this step (the filter's and the obstacle distance)
+            put(extra.items(), envs if extra_envs is None else extra_envs)
         return infos
 
     # -- the rest of the VectorEnv API -----------------------------------------------------

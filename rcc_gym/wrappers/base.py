@@ -54,9 +54,7 @@ class CommandFilter(gym.Wrapper, gym.utils.RecordConstructorArgs):
         v, filter_info = self.command(checked)
         self.command_seconds += time.perf_counter() - start
         self.command_calls += 1
-        obs, reward, terminated, truncated, info = self.arm.execute(v)
-        info.update(filter_info)
-        return obs, reward, terminated, truncated, info
+        return self.arm.execute_command(np.asarray(v, dtype=np.float64), filter_info)
 
     def desired_target(self, action: np.ndarray) -> FloatArray:
         """Task position one period ahead at the asked end-effector velocity [m]."""

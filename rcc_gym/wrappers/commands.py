@@ -101,16 +101,26 @@ class RccCommand(BatchCommand):
         return res.command, info
 
     def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
-        """The command (n,) of a batch of one: the filter's unbatched path, without the batch bookkeeping."""
-        kin = batch.batch_kinematics
-        state = (batch.q[0], batch.v[0], batch.ee_jacobian[0], batch.ee_position[0], kin.forward_first_row)
-        res = self._filter(batch, action, *state, kin.first_row_obstacles() if batch.num_pairs else None)
+        """The command (n,) of a batch of one: the filter's one-state path, without the batch bookkeeping."""
+        kin, flt = batch.batch_kinematics, self.filter
+        q, v = batch.q[0], batch.v[0]
+        obstacles = kin.first_row_obstacles() if batch.num_pairs else None
+        if batch.action_type == "joint_velocity":
+            res = flt.joint_velocity_command(q, v, batch.joint_velocity_request(action), obstacles)
+        else:
+            jac, ee = batch.ee_jacobian[0], batch.ee_position[0]
+            if batch.action_type == "hybrid":
+                xdot, v_q = batch.hybrid_request(action, jac)
+                target = ee + xdot * batch.dt
+            else:
+                v_q, target = None, ee + batch.ee_velocity_request(action) * batch.dt
+            res = flt.operational_command(q, v, jac, target, kin.forward_first_row, obstacles, v_q)
         info = {
-            "filter_p": float(res.p),
-            "filter_braking": int(np.count_nonzero(res.braking)),
-            "filter_triggered": int(np.count_nonzero(res.triggered)),
-            "filter_fallback": bool(res.fallback),
-            "filter_incompatible": bool(res.incompatible),
+            "filter_p": res.p,
+            "filter_braking": res.braking,
+            "filter_triggered": res.triggered,
+            "filter_fallback": res.fallback,
+            "filter_incompatible": res.incompatible,
         }
         return res.command, info
 
