@@ -245,9 +245,11 @@ class ArmBatch:
         q_next, v_next = np.empty_like(self.q), np.empty_like(self.v)
         costs = np.zeros((self.num_rows, len(COST_KINDS)))
         stepping = self._everyone if everyone else rows
-        _integrate_and_check(
+        if not _integrate_and_check(
             self.q, self.v, command, self._bounds, self._slack, self.dt, stepping, q_next, v_next, costs
-        )
+        ):  # nothing changed yet: the state stays as it was
+            bad = np.flatnonzero(stepping & ~np.isfinite(command).all(axis=-1)).tolist()
+            raise InvalidActionError(f"joint command must be finite; rows {bad} are not")
         if shaping:  # the step's progress toward q*; NaN rows (targets given from outside) have none
             progress = np.linalg.norm(self.q - self.target_configuration, axis=-1)
             progress -= np.linalg.norm(q_next - self.target_configuration, axis=-1)

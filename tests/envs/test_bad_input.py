@@ -93,6 +93,26 @@ def test_bad_action_raises_and_leaves_state_unchanged(env_id: str, action_type: 
         assert info["episode_cost"] > 0  # the totals compared are not trivially zero
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+@pytest.mark.parametrize("joint", [0, -1])
+def test_non_finite_joint_command_raises_and_leaves_state_unchanged(bad: float, joint: int) -> None:
+    env, twin = _twins("RCC-7R-Wall-v0", "operational", None)
+    arm = env.unwrapped
+    totals = arm.batch.totals.copy()
+    command = np.full(arm.n, 0.1)
+    command[joint] = bad
+    before = _snapshot(env)
+    with pytest.raises(InvalidActionError, match="finite"):
+        arm.execute(command)
+    _assert_same_state(before, _snapshot(env))
+    np.testing.assert_array_equal(arm.batch.totals, totals)
+    assert arm.step(np.zeros(3))[-1] == twin.unwrapped.step(np.zeros(3))[-1]
+    before = _snapshot(env)  # and the batch's own entry point
+    with pytest.raises(InvalidActionError, match="rows \\[0\\]"):
+        arm.batch.execute(command[None])
+    _assert_same_state(before, _snapshot(env))
+
+
 @pytest.mark.parametrize("safety_filter", FILTERS)
 @pytest.mark.parametrize(("env_id", "action_type"), ENVS)
 def test_out_of_box_actions_are_clipped(env_id: str, action_type: str, safety_filter: str | None) -> None:
