@@ -570,6 +570,7 @@ class RccFilter:
         self._joint_shape = (n,)
         self._one_state: dict[int, tuple] = {}  # pairs -> work buffers of operational_command / joint_velocity_command
         self._no_jac, self._no_vec, self._no_reach = np.zeros((1, 0, n)), np.zeros((1, 0)), np.zeros((0, n))
+        self._no_pairs = np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros((1, 0, 3, n))  # one state, no obstacle
 
     @property
     def n(self) -> int:
@@ -604,6 +605,9 @@ class RccFilter:
                 if obstacles.reach is None:
                     raise InvalidConfigError("stop_test='bound' needs Obstacles.reach")
                 reach = np.ascontiguousarray(obstacles.reach, dtype=np.float64)
+        elif size == 1:
+            distance = d_stop = self._no_pairs[0]
+            normal, point_jac = self._no_pairs[1:]
         else:
             distance = d_stop = np.empty((size, 0))
             normal, point_jac = np.empty((size, 0, 3)), np.empty((size, 0, 3, n))

@@ -440,7 +440,8 @@ class BatchKinematics:
         """:meth:`forward` of one configuration ``q`` (n,) [rad], (m,) [m]."""
         self._scratch.qpos[: self.n] = q
         mujoco.mj_kinematics(self.model, self._scratch)
-        return self._scratch.site_xpos[self.kinematics.site][self._axes]  # a copy (an index array)
+        row = self._scratch.site_xpos[self.kinematics.site]
+        return row[self._axes_slice].copy() if self._axes_slice is not None else row[self._axes]  # a copy
 
     def _first_row_positions_at(self, q: FloatArray) -> FloatArray:
         return self.positions_at(q[None])[0]
