@@ -284,21 +284,27 @@ def test_collision_counter_at_the_wall() -> None:
     assert rec.totals["collision"] == len(MARGINS)
 
 
+def _raw_joint_velocity_batch(env_id: str, num_envs: int) -> gym.vector.VectorEnv:
+    """The batched raw arm with joint-velocity actions, reset with seed 0."""
+    vec = gym.make_vec(
+        env_id,
+        num_envs,
+        vectorization_mode="vector_entry_point",
+        safety_filter=None,
+        action_type="joint_velocity",
+        max_episode_steps=1000,
+    )
+    vec.reset(seed=0)
+    return vec
+
+
 def test_batched_counters_at_the_thresholds() -> None:
     """The batched env (joint-velocity actions): position and acceleration cases, and the wall."""
     for env_id in (BUILTIN_IDS[0], WALL_ID):
         limits, dt = _limits_and_dt(env_id)
         cases = [c for c in _cases(limits, dt, np.random.default_rng(3)) if c[0] != "velocity"]
         # a joint-velocity action a gives v = a·v_max (a > 0): the velocity cases need no action beyond ±1
-        vec = gym.make_vec(
-            env_id,
-            len(cases),
-            vectorization_mode="vector_entry_point",
-            safety_filter=None,
-            action_type="joint_velocity",
-            max_episode_steps=1000,
-        )
-        vec.reset(seed=0)
+        vec = _raw_joint_velocity_batch(env_id, len(cases))
         n = vec.unwrapped.q.shape[1]
         q0, v0 = np.empty((len(cases), n)), np.empty((len(cases), n))
         actions = np.zeros((len(cases), n), np.float32)
@@ -322,15 +328,7 @@ def test_batched_counters_at_the_thresholds() -> None:
     # the wall: every env at rest at one of the bisected configurations, a zero action
     arm = gym.make(WALL_ID, safety_filter=None).unwrapped
     configurations = _wall_configurations(arm, Recount(arm.model, arm.limits, arm.dt), np.random.default_rng(2))
-    vec = gym.make_vec(
-        WALL_ID,
-        len(configurations),
-        vectorization_mode="vector_entry_point",
-        safety_filter=None,
-        action_type="joint_velocity",
-        max_episode_steps=1000,
-    )
-    vec.reset(seed=0)
+    vec = _raw_joint_velocity_batch(WALL_ID, len(configurations))
     vec.unwrapped.set_state(np.stack([q for _, q in configurations]), np.zeros((len(configurations), arm.n)))
     actions = np.zeros((len(configurations), arm.n), np.float32)
     counted = _batched_run(vec, WALL_ID, lambda k: actions, 1)
