@@ -162,6 +162,9 @@ class ArmBatch:
         self._slack = np.array([tol["position"], tol["velocity"], tol["acceleration"]])
         self._all = range(big_n)
         self._everyone = np.ones(big_n, dtype=np.bool_)
+        self._reward_settings = np.array(
+            [VIOLATION_TOLERANCE["collision"], self.distance_weight, self.success_bonus, self.success_radius]
+        )
         self.refresh()
 
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box | gym_spaces.Dict]:
@@ -282,29 +285,22 @@ class ArmBatch:
         q_next, v_next = np.empty_like(self.q), np.empty_like(self.v)
         costs = np.zeros((self.num_rows, len(COST_KINDS)))
         stepping = self._everyone if everyone else rows
-        _integrate_and_check(
+        if not _integrate_and_check(
             self.q, self.v, command, self._bounds, self._slack, self.dt, stepping, q_next, v_next, costs
-        )
+        ):  # nothing changed yet: the state stays as it was
+            bad = np.flatnonzero(stepping & ~np.isfinite(command).all(axis=-1)).tolist()
+            raise InvalidActionError(f"joint command must be finite; rows {bad} are not")
         if shaping:  # the step's progress toward q*; NaN rows (targets given from outside) have none
             progress = np.linalg.norm(self.q - self.target_configuration, axis=-1)
             progress -= np.linalg.norm(q_next - self.target_configuration, axis=-1)
         self.q, self.v = q_next, v_next
         self.batch_kinematics.refresh(self.q, self._all if everyone else np.flatnonzero(rows))
         kin = self.batch_kinematics
-        distance, reward = np.empty(self.num_rows), np.empty(self.num_rows)
-        _distance_and_collision(
-            kin.ee_position, self.target, kin.distance, VIOLATION_TOLERANCE["collision"], stepping, distance, costs
-        )
-        _reward_and_totals(
-            distance,
-            costs,
-            stepping,
-            self.distance_weight,
-            self.success_bonus,
-            self.success_radius,
-            reward,
+        distance, reward = np.empty((2, self.num_rows))
+        _account(
+            kin.ee_position, self.target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
             self.totals,
-        )
+        )  # fmt: skip
         if shaping:
             reward += shaping * np.where(stepping, np.nan_to_num(progress), 0.0)
         terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
@@ -547,6 +543,27 @@ def _reward_and_totals(
             reward[b] = 0.0
         for k in range(costs.shape[1]):
             totals[b, k] += costs[b, k]
+
+
+@nb.njit(cache=True, nogil=True)
+def _account(
+    ee: np.ndarray,
+    target: np.ndarray,
+    pair_distance: np.ndarray,
+    settings: np.ndarray,
+    stepping: np.ndarray,
+    distance: np.ndarray,
+    costs: np.ndarray,
+    reward: np.ndarray,
+    totals: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """After a step: :func:`_distance_and_collision` then :func:`_reward_and_totals`, in one call.
+
+    ``settings``: the collision tolerance [m], the distance weight [1/m], the
+    success bonus and the success radius [m].
+    """
+    _distance_and_collision(ee, target, pair_distance, settings[0], stepping, distance, costs)
+    _reward_and_totals(distance, costs, stepping, settings[1], settings[2], settings[3], reward, totals)
 
 
 def keyframe_configuration(model: mujoco.MjModel, keyframe: int | str | None, limits: JointLimits) -> FloatArray | None:
