@@ -77,7 +77,8 @@ ppo:
 # DummyVecEnv of 4 single envs (HER calls compute_reward through env_method); the rest as
 # the sac block, with the PPO recipe's success bonus of 1 and, through the filter, its q_b
 # (the damped centre; a raw run ignores filter options).
-# Results: docs/rl.md, "Goal-conditioned observations and HER".
+# The published runs were stopped after 19.5 min of wall clock (timeout -s INT) at 160-170 k
+# steps; results: docs/rl.md, "Goal-conditioned observations and HER".
 her:
   RCC-3R-Reach-v0: &her
     model_class: sac
