@@ -107,12 +107,21 @@ def _eval(args: argparse.Namespace) -> int:
         def track(seq: Sequence, description: str = "") -> Sequence:  # type: ignore[misc]
             return seq
 
-    for env_id, filt, agent in track(combos, description="evaluating"):
-        kwargs = {"action_type": args.action_type} if args.action_type else {}
-        results.append(evaluate(env_id, filt, agent, args.episodes, args.seed, **kwargs))
+    kwargs = {"action_type": args.action_type} if args.action_type else {}
+    failures: list[dict[str, Any]] = []
+    if args.ray is not None:  # --ray [ADDRESS]: the same rows from Ray tasks (rcc_gym.distributed)
+        from rcc_gym.distributed import evaluate_on_ray
+
+        results, failed = evaluate_on_ray(
+            combos, args.episodes, args.seed, address=args.ray or None, chunk=args.chunk, **kwargs
+        )
+        failures = [f.as_row() for f in failed]
+    else:
+        for env_id, filt, agent in track(combos, description="evaluating"):
+            results.append(evaluate(env_id, filt, agent, args.episodes, args.seed, **kwargs))
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
-    out.write_text(json.dumps(results, indent=2))
+    out.write_text(json.dumps(results + failures, indent=2))
     header = [
         "env",
         "filter",
@@ -145,10 +154,13 @@ def _eval(args: argparse.Namespace) -> int:
         for r in results
     ]
     with out.with_suffix(".csv").open("w", newline="") as fh:
-        csv.writer(fh).writerows([header, *rows])
+        failed_rows = [[f["env"], f["filter"], f["agent"], f["episodes"], "FAILED: " + f["error"]] for f in failures]
+        csv.writer(fh).writerows([header, *rows, *failed_rows])
     _table(f"violating steps ({args.episodes} episodes each, seed {args.seed})", header, rows)
     print(f"wrote {out} and {out.with_suffix('.csv')}")
-    return 0
+    for f in failures:
+        print(f"FAILED {f['env']} / {f['filter']} / {f['agent']}: {f['error']}", file=sys.stderr)
+    return 1 if failures else 0
 
 
 def _plot(args: argparse.Namespace) -> int:
@@ -214,6 +226,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     ev.add_argument("--seed", type=int, default=0)
     ev.add_argument("--action-type", default=None, choices=list(ACTION_TYPES))
     ev.add_argument("--out", default="runs/eval.json")
+    ev.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        default=None,
+        metavar="ADDRESS",
+        help="run as Ray tasks: a local instance, or join ADDRESS (auto, ray://host:port); needs rcc_gym[ray]",
+    )
+    ev.add_argument("--chunk", type=int, default=10, help="episodes per Ray task (with --ray)")
     ev.set_defaults(func=_eval)
     plot = sub.add_parser("plot", help="plot a recorded run (.npz from demo)")
     plot.add_argument("file")

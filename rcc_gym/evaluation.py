@@ -18,7 +18,7 @@ Every count comes from the env's own accounting of the executed motion (its
 from __future__ import annotations
 
 import time
-from collections.abc import Iterable, Iterator
+from collections.abc import Iterable, Iterator, Sequence
 from dataclasses import dataclass, fields
 from pathlib import Path
 from typing import Any, Protocol
@@ -192,8 +192,51 @@ def run_episode(
     return EpisodeRecord.with_limits(arm.limits, arm.dt, **{k: np.array(v) for k, v in rows.items()})
 
 
+@dataclass(frozen=True)
+class EpisodeSummary:
+    """What :func:`summarize` keeps of one recorded episode: a few numbers, small enough to send between processes."""
+
+    success: bool  # the last step has is_success
+    final_distance: float  # ‖x* − x‖ after the last step [m]
+    tracking_error: float  # mean of ‖x* − x‖ over the steps [m]
+    episode_return: float
+    length: int  # [control periods]
+    costs: tuple[float, ...]  # periods that broke each limit, one per kind of COST_KINDS
+    violating: int  # periods with any violation
+    at_limit: bool  # the last configuration is within AT_LIMIT of a position limit, or past it
+    p: np.ndarray  # the filter's scaling factors of the steps that have one, (k,)
+    fallbacks: int
+    min_wall_distance: float | None  # [m], None without obstacles
+
+
+def summarize_episode(record: EpisodeRecord, limits: JointLimits) -> EpisodeSummary:
+    """The :class:`EpisodeSummary` of ``record``, an episode of an arm with these ``limits``."""
+    finite = np.isfinite(record.distance)
+    return EpisodeSummary(
+        success=bool(record.success[-1]),
+        final_distance=float(record.error[-1]),
+        tracking_error=float(np.mean(record.error)),
+        episode_return=sum(record.reward.tolist()),
+        length=int(record.periods.sum()),
+        costs=tuple(float(record.costs[:, j].sum()) for j in range(len(COST_KINDS))),
+        violating=int(record.violating.sum()),
+        at_limit=bool(at_a_limit(record.q[-1], limits)),
+        p=record.p[~np.isnan(record.p)],
+        fallbacks=int(np.sum(record.fallback)),
+        min_wall_distance=float(np.nanmin(record.distance)) if finite.any() else None,
+    )
+
+
 def summarize(records: list[EpisodeRecord], limits: JointLimits) -> dict[str, Any]:
     """What the evaluations report of recorded episodes of an arm with these ``limits``.
+
+    The same as :func:`combine` of their :func:`summarize_episode`.
+    """
+    return combine([summarize_episode(r, limits) for r in records])
+
+
+def combine(episodes: Sequence[EpisodeSummary]) -> dict[str, Any]:
+    """The evaluation entries of ``episodes``, in their order (the same for any split into chunks).
 
     Returns:
         ``episodes``; ``successes`` (one bool per episode: its *last* step has
@@ -210,35 +253,30 @@ def summarize(records: list[EpisodeRecord], limits: JointLimits) -> dict[str, An
         rcc filter); ``fallbacks`` (steps the filter fell back); and
         ``min_wall_distance`` [m] (``None`` without obstacles).
     """
-    if not records:
+    if not episodes:
         raise InvalidConfigError("episodes must be >= 1, got none")
-    successes = [bool(r.success[-1]) for r in records]
-    finals = [float(r.error[-1]) for r in records]
-    lengths = [int(r.periods.sum()) for r in records]
-    p = np.concatenate([r.p for r in records])
-    p = p[~np.isnan(p)]
-    walls = [float(np.nanmin(r.distance)) for r in records if np.isfinite(r.distance).any()]
+    successes = [e.success for e in episodes]
+    finals = [e.final_distance for e in episodes]
+    lengths = [e.length for e in episodes]
+    p = np.concatenate([e.p for e in episodes])
+    walls = [e.min_wall_distance for e in episodes if e.min_wall_distance is not None]
     rate = float(np.mean(successes))
     return {
-        "episodes": len(records),
+        "episodes": len(episodes),
         "success_rate": rate,
-        "standard_error": float(np.sqrt(rate * (1.0 - rate) / len(records))),
+        "standard_error": float(np.sqrt(rate * (1.0 - rate) / len(episodes))),
         "mean_final_distance": float(np.mean(finals)),
         "std_final_distance": float(np.std(finals)),
-        "mean_tracking_error": float(np.mean([np.mean(r.error) for r in records])),
-        "mean_return": float(np.mean([sum(r.reward.tolist()) for r in records])),
+        "mean_tracking_error": float(np.mean([e.tracking_error for e in episodes])),
+        "mean_return": float(np.mean([e.episode_return for e in episodes])),
         "mean_episode_length": float(np.mean(lengths)),
-        "violations": {
-            kind: int(round(sum(float(r.costs[:, j].sum()) for r in records))) for j, kind in enumerate(COST_KINDS)
-        },
-        "violating_steps": int(sum(int(r.violating.sum()) for r in records)),
+        "violations": {kind: int(round(sum(e.costs[j] for e in episodes))) for j, kind in enumerate(COST_KINDS)},
+        "violating_steps": int(sum(e.violating for e in episodes)),
         "steps": int(sum(lengths)),
         "successes": successes,
-        "misses_at_a_limit": sum(
-            not s and at_a_limit(r.q[-1], limits) for s, r in zip(successes, records, strict=True)
-        ),
+        "misses_at_a_limit": sum(not e.success and e.at_limit for e in episodes),
         "mean_filter_p": float(sum(p.tolist())) / len(p) if len(p) else None,
-        "fallbacks": int(sum(int(np.sum(r.fallback)) for r in records)),
+        "fallbacks": int(sum(e.fallbacks for e in episodes)),
         "min_wall_distance": min(walls) if walls else None,
     }
 
@@ -267,6 +305,98 @@ def _check_episodes(episodes: Any) -> None:
         raise InvalidConfigError(f"episodes must be an int >= 1, got {episodes!r}")
 
 
+@dataclass(frozen=True)
+class EpisodeChunk:
+    """Consecutive episodes from ``first`` of one (env, filter, agent), as :func:`evaluate_chunk` ran them."""
+
+    env: str
+    filter: str
+    agent: str
+    first: int
+    episodes: list[EpisodeSummary]
+    filter_seconds: float  # time in the filter's ``command`` [s]
+    filter_calls: int
+    wall_clock_s: float
+
+
+def evaluate_chunk(
+    env_id: str, filter_name: str, agent_name: str, first: int, count: int, seed: int = 0, **env_kwargs: Any
+) -> EpisodeChunk:
+    """Episodes ``first .. first + count - 1`` of one row of :func:`evaluate`, each seeded as there.
+
+    Episode ``i`` resets with seed ``seed + i`` and a scripted operator is
+    seeded ``seed + i`` for it, so that chunks run anywhere and in any order
+    :func:`combine_chunks` into the row that :func:`evaluate` gives.
+    """
+    _check_episodes(count)
+    if isinstance(first, bool) or not (isinstance(first, int) and first >= 0):
+        raise InvalidConfigError(f"first must be an int >= 0, got {first!r}")
+    if agent_name.endswith(".zip") and Path(agent_name).is_file():
+        trained = training_env_options(agent_name, filter_name)
+        options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
+        env_kwargs = trained | env_kwargs | ({"filter_kwargs": options} if options else {})
+    env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
+    start = time.perf_counter()
+    try:
+        limits = env.unwrapped.limits  # type: ignore[attr-defined]
+        episode_ids = range(first, first + count)
+        if agent_name.endswith(".zip"):
+            policy = make_agent(agent_name, env)
+            agents: Iterable[Agent] = [policy] * count
+        else:
+            agents = (make_agent(agent_name, env, seed=seed + i) for i in episode_ids)
+        summaries = [
+            summarize_episode(run_episode(env, agent, seed=seed + i), limits)
+            for i, agent in zip(episode_ids, agents, strict=True)
+        ]
+        timer = filter_timer(env)
+    finally:
+        env.close()
+    return EpisodeChunk(
+        env=env_id,
+        filter=filter_name,
+        agent=agent_name,
+        first=first,
+        episodes=summaries,
+        filter_seconds=timer.command_seconds if timer else 0.0,
+        filter_calls=timer.command_calls if timer else 0,
+        wall_clock_s=time.perf_counter() - start,
+    )
+
+
+def combine_chunks(chunks: Sequence[EpisodeChunk]) -> dict[str, Any]:
+    """The row of :func:`evaluate` from the chunks of one (env, filter, agent), which must cover ``0 .. N - 1``.
+
+    ``filter_time_us`` is the mean over all chunks' filter calls;
+    ``wall_clock_s`` the sum of the chunks' times (the work, not the elapsed
+    time when they ran side by side).
+
+    Raises:
+        InvalidConfigError: no chunks, chunks of several rows, or episodes missing or repeated.
+    """
+    if not chunks:
+        raise InvalidConfigError("chunks: got none")
+    keys = {(c.env, c.filter, c.agent) for c in chunks}
+    if len(keys) != 1:
+        raise InvalidConfigError(f"chunks must be of one (env, filter, agent), got {sorted(keys)}")
+    ordered = sorted(chunks, key=lambda c: c.first)
+    expected = 0
+    for c in ordered:
+        if c.first != expected:
+            raise InvalidConfigError(f"chunks must cover episodes 0.. without gaps; episode {expected} is missing")
+        expected += len(c.episodes)
+    calls = sum(c.filter_calls for c in ordered)
+    first = ordered[0]
+    return {
+        "env": first.env,
+        "filter": first.filter,
+        "agent": first.agent,
+        **combine([e for c in ordered for e in c.episodes]),
+        "filter_time_us": 1e6 * sum(c.filter_seconds for c in ordered) / calls if calls else 0.0,
+        "wall_clock_s": sum(c.wall_clock_s for c in ordered),
+    }
+
+
 def evaluate(
     env_id: str, filter_name: str, agent_name: str, episodes: int, seed: int = 0, **env_kwargs: Any
 ) -> dict[str, Any]:
@@ -276,37 +406,16 @@ def evaluate(
     (``.zip``, loaded once) runs with its training run's action type and,
     through the filter it was trained with, that filter's options
     (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override
-    them, ``filter_kwargs`` key by key.
+    them, ``filter_kwargs`` key by key. :mod:`rcc_gym.distributed` runs the
+    same row in chunks of episodes (:func:`evaluate_chunk`) on Ray.
 
     Returns:
-        ``env``, ``filter``, ``agent``, the entries of :func:`summarize`,
+        ``env``, ``filter``, ``agent``, the entries of :func:`combine`,
         ``filter_time_us`` (mean time of the filter's ``command`` [µs]) and
         ``wall_clock_s``.
     """
     _check_episodes(episodes)
-    if agent_name.endswith(".zip") and Path(agent_name).is_file():
-        trained = training_env_options(agent_name, filter_name)
-        options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
-        env_kwargs = trained | env_kwargs | ({"filter_kwargs": options} if options else {})
-    env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
-    start = time.perf_counter()
-    try:
-        if agent_name.endswith(".zip"):
-            agents: Iterable[Agent] = [make_agent(agent_name, env)] * episodes
-        else:
-            agents = (make_agent(agent_name, env, seed=seed + i) for i in range(episodes))
-        summary = run_episodes(env, agents, seed)
-        timer = filter_timer(env)
-    finally:
-        env.close()
-    return {
-        "env": env_id,
-        "filter": filter_name,
-        "agent": agent_name,
-        **summary,
-        "filter_time_us": (1e6 * timer.command_seconds / timer.command_calls) if timer and timer.command_calls else 0.0,
-        "wall_clock_s": time.perf_counter() - start,
-    }
+    return combine_chunks([evaluate_chunk(env_id, filter_name, agent_name, 0, episodes, seed, **env_kwargs)])
 
 
 def evaluate_policy_with_costs(

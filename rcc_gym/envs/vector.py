@@ -452,7 +452,7 @@ class ArmReachVectorEnv(VectorEnv):
 
     def close_extras(self, **kwargs: Any) -> None:
         """Close the renderer."""
-        if self._renderer is not None:
+        if getattr(self, "_renderer", None) is not None:  # also called from __del__ of a half-built env
             self._renderer.close()
             self._renderer = None
 

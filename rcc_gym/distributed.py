@@ -1,0 +1,211 @@
+r"""``rcc-gym eval --ray``: the evaluation grid as Ray tasks, one per (env, filter, agent, chunk of episodes).
+
+Each task runs :func:`rcc_gym.evaluation.evaluate_chunk` (episode ``i``
+seeded ``seed + i``, as in the sequential run) and sends back a few numbers
+per episode (:class:`~rcc_gym.evaluation.EpisodeSummary`); the driver merges
+the chunks of each row with :func:`~rcc_gym.evaluation.combine_chunks`, the
+function the sequential :func:`~rcc_gym.evaluation.evaluate` ends with, so
+both give the same counts, success rates and distances (timings aside).
+
+A task that raises or whose worker dies is retried by Ray (``max_retries``,
+``retry_exceptions``); a row with a chunk that still failed is reported as a
+failure (:class:`RowFailure`), never left out.
+
+Ray is imported only here, when a grid runs: the package works without the
+``rcc_gym[ray]`` extra, and asking for Ray without it raises
+:class:`~rcc_gym.errors.RccGymError` naming the extra.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+from rcc_gym.errors import InvalidConfigError, RccGymError
+from rcc_gym.evaluation import EpisodeChunk, combine_chunks, evaluate_chunk
+
+DEFAULT_CHUNK = 10
+"""Episodes per Ray task unless told otherwise."""
+
+DEFAULT_MAX_RETRIES = 2
+"""Retries of a failed task (an exception or a dead worker) before it counts as failed."""
+
+
+class RayUnavailableError(RccGymError, ImportError):
+    """Ray is not installed: ``pip install 'rcc_gym[ray]'``."""
+
+
+def import_ray() -> Any:
+    """The ``ray`` module, or :class:`RayUnavailableError` naming the extra to install."""
+    try:
+        import ray
+    except ImportError as exc:
+        raise RayUnavailableError(
+            f"Ray is not installed ({exc}); install the extra: pip install 'rcc_gym[ray]'"
+        ) from exc
+    return ray
+
+
+@dataclass(frozen=True)
+class Task:
+    """One Ray task: episodes ``first .. first + count - 1`` of row ``row`` of the grid, an (env, filter, agent)."""
+
+    row: int
+    env: str
+    filter: str
+    agent: str
+    first: int
+    count: int
+
+
+@dataclass
+class RowFailure:
+    """A row of the grid with chunks that failed after every retry."""
+
+    env: str
+    filter: str
+    agent: str
+    episodes: int
+    failed_chunks: list[tuple[int, int]] = field(default_factory=list)  # (first, last) episode of each
+    errors: list[str] = field(default_factory=list)  # one message per failed chunk
+
+    def as_row(self) -> dict[str, Any]:
+        """The failure as a row of the evaluation's JSON (``error`` set, no counts)."""
+        return {
+            "env": self.env,
+            "filter": self.filter,
+            "agent": self.agent,
+            "episodes": self.episodes,
+            "error": "; ".join(self.errors),
+            "failed_episodes": [list(c) for c in self.failed_chunks],
+        }
+
+
+def plan_tasks(combos: Sequence[tuple[str, str, str]], episodes: int, chunk: int = DEFAULT_CHUNK) -> list[Task]:
+    """The tasks of a grid: each (env, filter, agent) of ``combos`` cut into chunks of at most ``chunk`` episodes."""
+    for name, value in (("episodes", episodes), ("chunk", chunk)):
+        if isinstance(value, bool) or not (isinstance(value, int) and value >= 1):
+            raise InvalidConfigError(f"{name} must be an int >= 1, got {value!r}")
+    return [
+        Task(row, env, filt, agent, first, min(chunk, episodes - first))
+        for row, (env, filt, agent) in enumerate(combos)
+        for first in range(0, episodes, chunk)
+    ]
+
+
+def _connect(ray: Any, address: str | None) -> bool:
+    """Join ``address`` (``auto``, ``ray://host:port``) or start a local instance; True if this call started it."""
+    if ray.is_initialized():
+        return False
+    # Every worker runs one task on one core: one BLAS/OpenMP thread each, not one per core of the node.
+    threads = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+    ray.init(address=address, runtime_env={"env_vars": threads}, log_to_driver=False)
+    return True
+
+
+def _progress(total: int, enabled: bool) -> tuple[Callable[[], None], Callable[[], None]]:
+    """(advance by one, close) of a progress bar over ``total`` tasks (rich), or no-ops."""
+    if not enabled:
+        return (lambda: None), (lambda: None)
+    from rich.progress import Progress
+
+    bar = Progress(transient=False)
+    bar.start()
+    job = bar.add_task(f"{total} Ray tasks", total=total)
+    return (lambda: bar.advance(job)), bar.stop
+
+
+def evaluate_on_ray(
+    combos: Sequence[tuple[str, str, str]],
+    episodes: int,
+    seed: int = 0,
+    *,
+    address: str | None = None,
+    chunk: int = DEFAULT_CHUNK,
+    max_retries: int = DEFAULT_MAX_RETRIES,
+    progress: bool = True,
+    run_chunk: Callable[..., EpisodeChunk] = evaluate_chunk,
+    **env_kwargs: Any,
+) -> tuple[list[dict[str, Any]], list[RowFailure]]:
+    """Evaluate every (env, filter, agent) of ``combos`` on ``episodes`` seeded episodes, as Ray tasks.
+
+    Args:
+        combos: the rows, in the order the results keep.
+        episodes: episodes per row; episode ``i`` is seeded ``seed + i``.
+        seed: seed of episode 0.
+        address: ``None`` for ``ray.init()`` (a Ray started on this machine, else a new local
+            instance), ``"auto"`` or ``"ray://host:port"`` to join a cluster. Ignored when Ray
+            is already initialized in this process.
+        chunk: episodes per task.
+        max_retries: retries of a task that raised or whose worker died.
+        progress: show a progress bar over finished tasks.
+        run_chunk: the task's body, :func:`~rcc_gym.evaluation.evaluate_chunk` or a function
+            with its signature.
+        env_kwargs: ``gym.make`` options of every row (``action_type``...).
+
+    Returns:
+        (rows, failures): one row per combo whose chunks all finished, as
+        :func:`~rcc_gym.evaluation.evaluate` gives it, in the order of
+        ``combos``; one :class:`RowFailure` per combo with a failed chunk.
+    """
+    if isinstance(max_retries, bool) or not (isinstance(max_retries, int) and max_retries >= 0):
+        raise InvalidConfigError(f"max_retries must be an int >= 0, got {max_retries!r}")
+    tasks = plan_tasks(combos, episodes, chunk)
+    ray = import_ray()
+    started = _connect(ray, address)
+    try:
+        remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=True)(run_chunk)
+        pending = {remote.remote(t.env, t.filter, t.agent, t.first, t.count, seed, **env_kwargs): t for t in tasks}
+        done: dict[Task, EpisodeChunk] = {}
+        failed: dict[Task, str] = {}
+        advance, close = _progress(len(tasks), progress)
+        try:
+            waiting = list(pending)
+            while waiting:
+                ready, waiting = ray.wait(waiting, num_returns=1)
+                for ref in ready:
+                    task = pending[ref]
+                    try:
+                        done[task] = ray.get(ref)
+                    except Exception as exc:  # RayTaskError, WorkerCrashedError...: after every retry
+                        failed[task] = f"episodes {task.first}..{task.first + task.count - 1}: {_reason(exc)}"
+                    advance()
+        finally:
+            close()
+    finally:
+        if started:
+            ray.shutdown()
+    return _merge(combos, tasks, done, failed, episodes)
+
+
+def _reason(exc: BaseException) -> str:
+    """The first line of the cause of a Ray failure (the task's own exception where there is one)."""
+    cause = getattr(exc, "cause", None) or exc
+    text = f"{type(cause).__name__}: {cause}".strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def _merge(
+    combos: Sequence[tuple[str, str, str]],
+    tasks: Sequence[Task],
+    done: dict[Task, EpisodeChunk],
+    failed: dict[Task, str],
+    episodes: int,
+) -> tuple[list[dict[str, Any]], list[RowFailure]]:
+    rows, failures = [], []
+    for row, combo in enumerate(combos):
+        mine = [t for t in tasks if t.row == row]
+        bad = [t for t in mine if t in failed]
+        if bad:
+            failures.append(
+                RowFailure(
+                    *combo,
+                    episodes,
+                    failed_chunks=[(t.first, t.first + t.count - 1) for t in bad],
+                    errors=[failed[t] for t in bad],
+                )
+            )
+        else:
+            rows.append(combine_chunks([done[t] for t in mine]))
+    return rows, failures
