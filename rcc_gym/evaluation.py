@@ -319,6 +319,22 @@ class EpisodeChunk:
     wall_clock_s: float
 
 
+def _with_training_options(agent_name: str, filter_name: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+    """``env_kwargs`` over the training run's options of a policy (a ``.zip``, an RLlib checkpoint), else as given."""
+    if agent_name.endswith(".zip") and Path(agent_name).is_file():
+        trained = training_env_options(agent_name, filter_name)
+    elif Path(agent_name).is_dir():  # an RLlib checkpoint of `python -m train --backend rllib`
+        from rcc_gym.train.rllib_policy import is_rllib_checkpoint, rllib_training_env_options
+
+        if not is_rllib_checkpoint(agent_name):
+            return env_kwargs
+        trained = rllib_training_env_options(agent_name, filter_name)
+    else:
+        return env_kwargs
+    options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
+    return trained | env_kwargs | ({"filter_kwargs": options} if options else {})
+
+
 def evaluate_chunk(
     env_id: str, filter_name: str, agent_name: str, first: int, count: int, seed: int = 0, **env_kwargs: Any
 ) -> EpisodeChunk:
@@ -331,16 +347,13 @@ def evaluate_chunk(
     _check_episodes(count)
     if isinstance(first, bool) or not (isinstance(first, int) and first >= 0):
         raise InvalidConfigError(f"first must be an int >= 0, got {first!r}")
-    if agent_name.endswith(".zip") and Path(agent_name).is_file():
-        trained = training_env_options(agent_name, filter_name)
-        options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
-        env_kwargs = trained | env_kwargs | ({"filter_kwargs": options} if options else {})
+    env_kwargs = _with_training_options(agent_name, filter_name, env_kwargs)
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
     start = time.perf_counter()
     try:
         limits = env.unwrapped.limits  # type: ignore[attr-defined]
         episode_ids = range(first, first + count)
-        if agent_name.endswith(".zip"):
+        if agent_name.endswith(".zip") or Path(agent_name).is_dir():  # a policy, loaded once
             policy = make_agent(agent_name, env)
             agents: Iterable[Agent] = [policy] * count
         else:

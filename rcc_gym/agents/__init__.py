@@ -39,7 +39,7 @@ def operators() -> dict[str, type[Operator]]:
 
 
 def make_agent(name: str, env: gym.Env, seed: int | None = None) -> Operator | PolicyAgent:
-    """An operator by name (:func:`operators`), or a stable-baselines3 policy from a ``.zip`` path."""
+    """An operator by name (:func:`operators`), an SB3 policy from a ``.zip`` path, or an RLlib checkpoint directory."""
     known = operators()
     if name in known:
         return known[name](env, seed)
@@ -47,7 +47,14 @@ def make_agent(name: str, env: gym.Env, seed: int | None = None) -> Operator | P
         if not Path(name).is_file():
             raise InvalidConfigError(f"agent: no policy file {name!r}")
         return PolicyAgent(env, name, seed)
-    raise InvalidConfigError(f"agent must be one of {sorted(known)} or a path to a .zip, got {name!r}")
+    if Path(name).is_dir():  # an RLlib checkpoint of `python -m train --backend rllib` (needs rcc_gym[ray])
+        from rcc_gym.train.rllib_policy import RllibAgent, is_rllib_checkpoint
+
+        if is_rllib_checkpoint(name):
+            return RllibAgent(env, name, seed)
+    raise InvalidConfigError(
+        f"agent must be one of {sorted(known)}, a path to a .zip or an RLlib checkpoint directory, got {name!r}"
+    )
 
 
 __all__ = [

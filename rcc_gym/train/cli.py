@@ -35,7 +35,7 @@ import yaml
 
 import rcc_gym
 from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
-from rcc_gym.errors import InvalidConfigError
+from rcc_gym.errors import InvalidConfigError, RccGymError
 from rcc_gym.train.curriculum import greedy_misses, parse_hard_starts
 from rcc_gym.train.hyperparams import ALGOS, load_hyperparams, parse_normalize, parse_overrides, to_algo_kwargs
 from rcc_gym.wrappers import ActionRepeat
@@ -66,6 +66,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-progress-bar", action="store_true", help="hide the tqdm/rich progress bar")
     p.add_argument("--overwrite", action="store_true", help="replace the run that --out already holds")
     p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
+    p.add_argument(
+        "--backend",
+        default="sb3",
+        choices=("sb3", "rllib"),
+        help="stable-baselines3 (default), or RLlib PPO on the batched env (needs rcc_gym[ray])",
+    )
+    p.add_argument("--env-runners", type=int, default=0, help="RLlib env runners (0: sample in this process)")
     return p
 
 
@@ -253,8 +260,13 @@ def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:
-        m = train(args)
-    except InvalidConfigError as exc:
+        if args.backend == "rllib":
+            from rcc_gym.train.rllib import train_rllib
+
+            m = train_rllib(args)
+        else:
+            m = train(args)
+    except RccGymError as exc:
         parser.error(str(exc))
     print(
         f"{m['algo']} {m['env']} filter={m['safety_filter']} seed={m['seed']}: {m['timesteps']} steps "
