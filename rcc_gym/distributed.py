@@ -18,8 +18,10 @@ Ray is imported only here, when a grid runs: the package works without the
 
 from __future__ import annotations
 
+import importlib.util
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 from rcc_gym.errors import InvalidConfigError, RccGymError
@@ -36,6 +38,15 @@ class RayUnavailableError(RccGymError, ImportError):
     """Ray is not installed: ``pip install 'rcc_gym[ray]'``."""
 
 
+def ray_installed() -> bool:
+    """Whether Ray is installed (a ``ray`` package with an ``__init__``, not a folder named ray on the path)."""
+    try:
+        spec = importlib.util.find_spec("ray")
+    except (ImportError, ValueError):
+        return False
+    return spec is not None and spec.origin is not None
+
+
 def import_ray() -> Any:
     """The ``ray`` module, or :class:`RayUnavailableError` naming the extra to install."""
     try:
@@ -44,6 +55,8 @@ def import_ray() -> Any:
         raise RayUnavailableError(
             f"Ray is not installed ({exc}); install the extra: pip install 'rcc_gym[ray]'"
         ) from exc
+    if not hasattr(ray, "init"):  # a namespace package: some folder named ray, not the library
+        raise RayUnavailableError("Ray is not installed; install the extra: pip install 'rcc_gym[ray]'")
     return ray
 
 
@@ -92,6 +105,32 @@ def plan_tasks(combos: Sequence[tuple[str, str, str]], episodes: int, chunk: int
         for row, (env, filt, agent) in enumerate(combos)
         for first in range(0, episodes, chunk)
     ]
+
+
+def check_grid(combos: Sequence[tuple[str, str, str]]) -> None:
+    """Raise :class:`~rcc_gym.errors.InvalidConfigError` naming the first unknown env id, filter or agent of ``combos``.
+
+    Checked in the driver, before any task starts, so that a typo fails at once
+    rather than in every task after its retries.
+    """
+    import gymnasium as gym
+
+    import rcc_gym  # noqa: F401 - registers the ids
+    from rcc_gym.agents import operators
+    from rcc_gym.envs import FILTER_NAMES
+    from rcc_gym.train.rllib_policy import is_rllib_checkpoint
+
+    known = operators()
+    for env_id, filter_name, agent in combos:
+        if env_id not in gym.registry:
+            raise InvalidConfigError(f"env: {env_id!r} is not a registered env id")
+        if filter_name not in FILTER_NAMES:
+            raise InvalidConfigError(f"filter must be one of {FILTER_NAMES}, got {filter_name!r}")
+        policy = (agent.endswith(".zip") and Path(agent).is_file()) or is_rllib_checkpoint(agent)
+        if agent not in known and not policy:
+            raise InvalidConfigError(
+                f"agent must be one of {sorted(known)}, a .zip or an RLlib checkpoint directory, got {agent!r}"
+            )
 
 
 def _connect(ray: Any, address: str | None) -> bool:
@@ -152,6 +191,7 @@ def evaluate_on_ray(
     if isinstance(max_retries, bool) or not (isinstance(max_retries, int) and max_retries >= 0):
         raise InvalidConfigError(f"max_retries must be an int >= 0, got {max_retries!r}")
     tasks = plan_tasks(combos, episodes, chunk)
+    check_grid(combos)
     ray = import_ray()
     started = _connect(ray, address)
     try:

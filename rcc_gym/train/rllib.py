@@ -224,6 +224,8 @@ def train_rllib(args: argparse.Namespace) -> dict[str, Any]:
     """
     from rcc_gym.train.cli import EVAL_SEED_OFFSET
 
+    ray = import_ray()
+    _rllib()
     if args.algo != "ppo":
         raise InvalidConfigError(f"--backend rllib trains ppo only, got --algo {args.algo}")
     if args.safety_filter not in BATCHED_FILTERS:
@@ -251,7 +253,6 @@ def train_rllib(args: argparse.Namespace) -> dict[str, Any]:
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
     env_kwargs |= block.get("env_kwargs") or {}
 
-    import ray
     import torch
 
     torch.set_num_threads(args.threads)
