@@ -19,6 +19,8 @@ Ray is imported only here, when a grid runs: the package works without the
 from __future__ import annotations
 
 import importlib.util
+import os
+import sys
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -47,8 +49,23 @@ def ray_installed() -> bool:
     return spec is not None and spec.origin is not None
 
 
-def import_ray() -> Any:
-    """The ``ray`` module, or :class:`RayUnavailableError` naming the extra to install."""
+LOCAL_ONLY = {"RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
+"""Set before Ray is imported, a local instance listens on 127.0.0.1 (Ray's choice for a laptop) instead of the
+machine's network address: a local instance serves no other machine."""
+
+ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
+"""Environment of the Ray workers: one BLAS/OpenMP thread each (a worker runs on one core)."""
+
+
+def import_ray(local: bool = False) -> Any:
+    """The ``ray`` module, or :class:`RayUnavailableError` naming the extra to install.
+
+    ``local``: this process will start a local instance; if Ray is not imported
+    yet, it is told to listen on the loopback address only (:data:`LOCAL_ONLY`).
+    """
+    if local and "ray" not in sys.modules:
+        for key, value in LOCAL_ONLY.items():
+            os.environ.setdefault(key, value)
     try:
         import ray
     except ImportError as exc:
@@ -133,14 +150,25 @@ def check_grid(combos: Sequence[tuple[str, str, str]]) -> None:
             )
 
 
-def _connect(ray: Any, address: str | None) -> bool:
-    """Join ``address`` (``auto``, ``ray://host:port``) or start a local instance; True if this call started it."""
+def connect(address: str | None, num_cpus: int | None = None) -> tuple[Any, bool]:
+    """``(ray, started)``: join ``address`` (``auto``, ``ray://host:port``), or start a local instance for ``None``.
+
+    A local instance is new (``ray.init(address="local")``, on 127.0.0.1, ``num_cpus``
+    CPUs, all of this machine's for ``None``), never a stale one found in
+    Ray's temporary files. Every worker gets one BLAS/OpenMP thread
+    (:data:`ONE_THREAD`). Nothing happens when Ray is already initialized in
+    this process (``started`` is then False: the caller does not shut it down).
+    """
+    ray = import_ray(local=address is None)
     if ray.is_initialized():
-        return False
-    # Every worker runs one task on one core: one BLAS/OpenMP thread each, not one per core of the node.
-    threads = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-    ray.init(address=address, runtime_env={"env_vars": threads}, log_to_driver=False)
-    return True
+        return ray, False
+    options: dict[str, Any] = {"runtime_env": {"env_vars": ONE_THREAD}, "log_to_driver": False}
+    if address is None:
+        options |= {"address": "local", "num_cpus": num_cpus, "include_dashboard": False}
+    else:
+        options["address"] = address
+    ray.init(**options)
+    return ray, True
 
 
 def _progress(total: int, enabled: bool) -> tuple[Callable[[], None], Callable[[], None]]:
@@ -173,9 +201,9 @@ def evaluate_on_ray(
         combos: the rows, in the order the results keep.
         episodes: episodes per row; episode ``i`` is seeded ``seed + i``.
         seed: seed of episode 0.
-        address: ``None`` for ``ray.init()`` (a Ray started on this machine, else a new local
-            instance), ``"auto"`` or ``"ray://host:port"`` to join a cluster. Ignored when Ray
-            is already initialized in this process.
+        address: ``None`` for a new local instance (:func:`connect`), ``"auto"`` or
+            ``"ray://host:port"`` to join a cluster. Ignored when Ray is already
+            initialized in this process.
         chunk: episodes per task.
         max_retries: retries of a task that raised or whose worker died.
         progress: show a progress bar over finished tasks.
@@ -192,8 +220,7 @@ def evaluate_on_ray(
         raise InvalidConfigError(f"max_retries must be an int >= 0, got {max_retries!r}")
     tasks = plan_tasks(combos, episodes, chunk)
     check_grid(combos)
-    ray = import_ray()
-    started = _connect(ray, address)
+    ray, started = connect(address)
     try:
         remote = ray.remote(num_cpus=1, max_retries=max_retries, retry_exceptions=True)(run_chunk)
         pending = {remote.remote(t.env, t.filter, t.agent, t.first, t.count, seed, **env_kwargs): t for t in tasks}

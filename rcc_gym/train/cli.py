@@ -73,6 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="stable-baselines3 (default), or RLlib PPO on the batched env (needs rcc_gym[ray])",
     )
     p.add_argument("--env-runners", type=int, default=0, help="RLlib env runners (0: sample in this process)")
+    p.add_argument("--ray-address", default=None, help="RLlib: join this Ray cluster (auto, ray://host:port)")
     return p
 
 

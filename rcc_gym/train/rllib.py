@@ -23,7 +23,9 @@ path                       content
 Training violations are counted by :class:`CostCallback` on every step of
 every env of every runner, from the env's own ``info["cost_<kind>"]``.
 Threads: the learner (in this process) uses ``--threads`` torch threads;
-each remote env runner one torch thread and one BLAS/OpenMP thread.
+each remote env runner one torch thread and one BLAS/OpenMP thread. Without
+``--ray-address`` the run starts its own local Ray instance; with ``auto`` or
+``ray://host:port`` its env runners run on that cluster.
 """
 
 from __future__ import annotations
@@ -38,7 +40,7 @@ from typing import Any
 import yaml
 
 import rcc_gym
-from rcc_gym.distributed import import_ray
+from rcc_gym.distributed import connect, import_ray
 from rcc_gym.envs import COST_KINDS
 from rcc_gym.envs.vector import BATCHED_FILTERS
 from rcc_gym.errors import InvalidConfigError
@@ -47,9 +49,6 @@ from rcc_gym.train.rllib_policy import TRAINING_FILE, RllibPolicy
 
 METRIC_KEY = "rcc_gym_train"
 """Key of the training counts in the env runners' metrics (``result["env_runners"][METRIC_KEY]``)."""
-
-ONE_THREAD = {k: "1" for k in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS")}
-"""Environment of the Ray workers: one BLAS/OpenMP thread each."""
 
 _SUPPORTED = {
     "n_timesteps", "policy", "vec_env", "n_envs", "n_steps", "batch_size", "n_epochs", "learning_rate", "gamma",
@@ -224,7 +223,7 @@ def train_rllib(args: argparse.Namespace) -> dict[str, Any]:
     """
     from rcc_gym.train.cli import EVAL_SEED_OFFSET
 
-    ray = import_ray()
+    import_ray(local=getattr(args, "ray_address", None) is None)
     _rllib()
     if args.algo != "ppo":
         raise InvalidConfigError(f"--backend rllib trains ppo only, got --algo {args.algo}")
@@ -267,9 +266,7 @@ def train_rllib(args: argparse.Namespace) -> dict[str, Any]:
     record = {"env": args.env, "algo": "ppo", "backend": "rllib", "safety_filter": args.safety_filter}
     record["seed"] = args.seed
 
-    started = not ray.is_initialized()
-    if started:
-        ray.init(num_cpus=max(env_runners, 1) + 1, runtime_env={"env_vars": ONE_THREAD}, log_to_driver=False)
+    ray, started = connect(getattr(args, "ray_address", None), num_cpus=env_runners + 1)
     try:
         algo = build_config(args.env, env_kwargs, settings, args.seed, env_runners).build_algo()
         policy = RllibPolicy(algo.get_module())

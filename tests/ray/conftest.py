@@ -14,12 +14,10 @@ import pytest
 
 @pytest.fixture(scope="session")
 def local_ray() -> Iterator[Any]:
-    """``ray.init(num_cpus=2)`` once per test process, one BLAS thread per worker; ``ray.shutdown()`` at the end."""
-    import ray
+    """A new local ``ray.init(num_cpus=2)`` (on 127.0.0.1) once per test process; ``ray.shutdown()`` at the end."""
+    from rcc_gym.distributed import connect
 
-    from rcc_gym.train.rllib import ONE_THREAD
-
-    ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False, runtime_env={"env_vars": ONE_THREAD})
+    ray, _ = connect(None, num_cpus=2)
     try:
         yield ray
     finally:
