@@ -6,5 +6,6 @@ the same command. Modules: :mod:`rcc_gym.train.cli` (the command),
 with the package), :mod:`rcc_gym.train.callbacks` (violation counting,
 evaluation), :mod:`rcc_gym.train.curriculum` (the ``hard_starts`` start
 curriculum), :mod:`rcc_gym.train.plot` (learning curves). Policies are
-evaluated by :mod:`rcc_gym.evaluation`.
+evaluated by :mod:`rcc_gym.evaluation`. ``--backend rllib`` trains RLlib's PPO
+instead (:mod:`rcc_gym.train.rllib`, :mod:`rcc_gym.train.rllib_policy`; the ``ray`` extra).
 """
