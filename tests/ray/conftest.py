@@ -1,4 +1,4 @@
-"""A local Ray instance for the tests of this folder (2 CPUs), shut down after them.
+"""A local Ray instance (2 CPUs) for the tests of this folder, shut down after each module.
 
 The tests that need Ray skip, naming the reason, only where Ray is not installed
 (`make test` installs the ``rcc_gym[ray]`` extra, so they run there).
@@ -12,9 +12,9 @@ from typing import Any
 import pytest
 
 
-@pytest.fixture(scope="session")
+@pytest.fixture(scope="module")
 def local_ray() -> Iterator[Any]:
-    """A new local ``ray.init(num_cpus=2)`` (on 127.0.0.1) once per test process; ``ray.shutdown()`` at the end."""
+    """A new local ``ray.init(num_cpus=2)`` (on 127.0.0.1) per test module that asks for it, shut down after it."""
     from rcc_gym.distributed import connect
 
     ray, _ = connect(None, num_cpus=2)
