@@ -220,7 +220,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     ev.add_argument(
         "--agent",
         required=True,
-        help="paper, reckless, random, bangbang, limit_seeker, proportional, or a stable-baselines3 .zip",
+        help="paper, reckless, random, bangbang, limit_seeker, proportional, an SB3 .zip or an RLlib checkpoint",
     )
     ev.add_argument("--episodes", type=int, default=10)
     ev.add_argument("--seed", type=int, default=0)
