@@ -40,6 +40,7 @@ from typing import Any
 os.environ.setdefault("MUJOCO_GL", "egl")
 
 import gymnasium as gym  # noqa: E402
+import mujoco  # noqa: E402
 import numpy as np  # noqa: E402
 
 import rcc_gym  # noqa: E402, F401
@@ -75,6 +76,46 @@ class JointSpaceOracle(Operator):
         step = self.gain * (self.arm.target_configuration - self.arm.q)
         lim = self.arm.limits
         return np.clip(np.where(step > 0.0, step / lim.v_max, -step / lim.v_min), -1.0, 1.0).astype(np.float32)
+
+
+class LocalCeiling(Operator):
+    r"""The ideal local ceiling of the proportional controller: its end-effector velocity as a bounded least squares.
+
+    Each step, the controller's request ``ẋ = clip(gain·(x* − x)/ee_speed, −1, 1)·ee_speed``
+    [m/s] is met as well as any joint velocity within the position and velocity
+    limits can, ``min ‖J v − ẋ‖² + ρ‖v‖²`` subject to ``max(v_min, (q_min − q)/dt) ≤ v ≤
+    min(v_max, (q_max − q)/dt)`` (a box QP, DAQP through qpsolvers; ``ρ`` keeps the
+    redundant arm's solution unique), sent as a joint-velocity action to the raw
+    arm. No acceleration limit and no obstacle: what any local law within the
+    same position and velocity limits could do, an upper bound for the filtered
+    greedy controller. Needs ``action_type="joint_velocity"`` and no filter.
+    """
+
+    name = "local-ceiling"
+
+    def __init__(self, env: gym.Env, gain: float = 5.0, regularization: float = 1e-6) -> None:
+        super().__init__(env)
+        if self.arm.action_type != "joint_velocity":
+            raise InvalidConfigError(
+                f"the local ceiling needs action_type='joint_velocity', got {self.arm.action_type!r}"
+            )
+        self.gain, self.rho = gain, regularization
+        self.data = mujoco.MjData(self.arm.model)
+
+    def __call__(self, obs: np.ndarray) -> np.ndarray:
+        import qpsolvers
+
+        arm, lim = self.arm, self.arm.limits
+        xdot = np.clip(self.gain * (arm.target - arm.ee_position) / arm.ee_speed, -1.0, 1.0) * arm.ee_speed
+        q = arm.q
+        arm.kinematics.update(self.data, q)  # a data of its own: the env's is not kept at q(k)
+        jac = arm.kinematics.ee_jacobian(self.data)
+        lo = np.minimum(np.maximum(lim.v_min, (lim.q_min - q) / arm.dt), 0.0)
+        hi = np.maximum(np.minimum(lim.v_max, (lim.q_max - q) / arm.dt), 0.0)
+        hessian = jac.T @ jac + self.rho * np.eye(arm.n)
+        v = qpsolvers.solve_qp(hessian, -jac.T @ xdot, lb=lo, ub=hi, solver="daqp")
+        v = np.zeros(arm.n) if v is None else np.clip(v, lo, hi)
+        return np.where(v > 0.0, v / lim.v_max, -v / lim.v_min).astype(np.float32)
 
 
 def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: Any) -> dict[str, Any]:

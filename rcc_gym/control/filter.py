@@ -57,16 +57,20 @@ from rcc_gym.control.obstacles import (
     StopTest,
     brake_interval,
     braking_joints_into,
+    graded_brake_into,
     obstacle_rows_into,
     paper_stop_distance,
     stop_test_fires,
     stop_travel_bound_into,
 )
 from rcc_gym.control.scaling import command_of, exceedances_into, rooms_into, scale_factor_of
+from rcc_gym.control.sns import saturate_in_null_space
 from rcc_gym.errors import InvalidConfigError, InvalidStateError
 
 Scheme = Literal["displaced", "algorithm1"]
 Law = Literal["hierarchy", "passive"]
+Redundancy = Literal["scaling", "sns"]
+Braking = Literal["pin", "graded"]
 
 BOX_TOLERANCE = 1e-9
 """Slack [rad/s] (or [m/s] for obstacle rows) below which a bound counts as met.
@@ -110,7 +114,7 @@ def saturated_velocity(error: FloatArray, h: float, dt: float) -> FloatArray:
 
 # cfg (float64): the filter's numbers; flags (int64): its choices for this call.
 _DT, _ENVELOPE, _LAM2_CENTRE, _BETA, _H, _EX_MAX, _LAM2, _TOL = range(8)
-_COMPATIBLE, _PLUS, _DISPLACED, _STOP, _CHOICE, _PASSIVE = range(6)
+_COMPATIBLE, _PLUS, _DISPLACED, _STOP, _CHOICE, _PASSIVE, _SNS, _GRADED = range(8)
 _NO_STOP, _PAPER, _BOUND = 0, 1, 2
 _CENTRE, _MAX_DECELERATION, _DAMPED_CENTRE = 0, 1, 2
 # Outputs, per state: reals (7, n), joint flags (3, n), pair flags (4, k), state flags (2,).
@@ -161,6 +165,8 @@ def _prepare_batch(
     stop, choice = flags[_STOP], flags[_CHOICE]
     q_min, q_max, v_min, v_max, a_min, a_max = lim[0], lim[1], lim[2], lim[3], lim[4], lim[5]
     theta, travel = np.empty(n), np.empty(k)
+    graded = flags[_GRADED] != 0
+    budget, lo_s, hi_s = np.empty(k), np.empty(n), np.empty(n)
     m = jac.shape[1]
     w, y, g = np.empty(n), np.empty(m), np.empty((m, m + 1))
     brake_pos, brake_neg = -a_min * dt, a_max * dt
@@ -188,10 +194,17 @@ def _prepare_batch(
                 for p in range(k):
                     triggered[b, p] = stop_test_fires(distance[b, p], travel[p], envelope)  # (16)
                 braking_joints_into(triggered[b], reach, 0.0, braking[b])
-            for i in range(n):  # (17)
-                lower[b, i], upper[b, i] = brake_interval(
-                    lower[b, i], upper[b, i], braking[b, i], v_prev[b, i], v_dec[b, i], stop == _BOUND
-                )
+            if graded and stop == _BOUND:  # (17) as a speed cap, pinned when no cap fits
+                if braking[b].any():
+                    graded_brake_into(
+                        reach, lower[b], upper[b], braking[b], v_dec[b], distance[b], triggered[b], envelope,
+                        a_min, a_max, dt, budget, lo_s, hi_s,
+                    )  # fmt: skip
+            else:
+                for i in range(n):  # (17)
+                    lower[b, i], upper[b, i] = brake_interval(
+                        lower[b, i], upper[b, i], braking[b, i], v_prev[b, i], v_dec[b, i], stop == _BOUND
+                    )
         if not displaced:  # Algorithm 1: q_b = q
             v_b0[b] = 0.0
         elif choice == _DAMPED_CENTRE:
@@ -301,7 +314,7 @@ def _operational_batch(
     big_b, m, n = jac.shape
     k, m2 = rows.shape[1], jac2.shape[1]
     h, dt, ex_max, lam2, tol = cfg[_H], cfg[_DT], cfg[_EX_MAX], cfg[_LAM2], cfg[_TOL]
-    displaced, passive = flags[_DISPLACED] != 0, flags[_PASSIVE] != 0
+    displaced, passive, sns = flags[_DISPLACED] != 0, flags[_PASSIVE] != 0, flags[_SNS] != 0
     has_null = null.shape[1] > 0
     lower, upper, v_b0 = reals[_LOWER], reals[_UPPER], reals[_V_B0]
     a = np.empty((k + m + m2, n))
@@ -311,6 +324,7 @@ def _operational_batch(
     up, down, room, w, wp = np.empty(n), np.empty(n), np.empty(k), np.empty(n), np.empty(n)
     xdot = np.empty(m)
     gram = np.empty((k + m + m2, k + m + m2 + 1))  # scratch of the solves
+    work, rhs, free = np.empty((5, n)), np.empty(k + m + m2), np.empty(n, dtype=np.bool_)
     most = 1
     for b in range(big_b):
         v_b = reals[_V_B, b]
@@ -364,6 +378,10 @@ def _operational_batch(
                     wp[i] = 0.0 if pj[i] else w[i]
                 prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, z, v_b, gram)
                 exceedances_into(v_b, up, down, rows[b], room, ex)
+        if sns and displaced and scale_factor_of(ex) < 1.0:  # redistribute over the joints with room
+            weights = wp if it > 1 else w
+            saturate_in_null_space(a, xd, starts, weights, lam2, z, up, down, v_b, gram, work, rhs, free)
+            exceedances_into(v_b, up, down, rows[b], room, ex)
         most = max(most, it)
         _finish(b, v_b, ex, room, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out, displaced, tol)
     return most
@@ -502,6 +520,15 @@ class RccFilter:
         envelope: environment envelope ``e`` of the stop test (16) [m], ``>= 0``.
         stop_test: ``"paper"`` (16) with ``d_stop`` (15), or ``"bound"`` (a
             provable travel bound, see :mod:`rcc_gym.control.obstacles`).
+        redundancy: ``"scaling"`` (the paper: the IVK solution from ``q_b``
+            scaled by (26)) or ``"sns"`` (this package's: a joint whose share
+            would leave its room is saturated at its bound and the task
+            redistributed over the others before (26); operational requests,
+            see :mod:`rcc_gym.control.sns`).
+        braking: with ``stop_test="bound"``, ``"pin"`` (a braking joint gets
+            ``v_dec`` exactly) or ``"graded"`` (the widest speed cap under which
+            the travel bound still fits, pinned when none does; this
+            package's, see :func:`~rcc_gym.control.obstacles.graded_brake_into`).
     """
 
     def __init__(
@@ -519,6 +546,8 @@ class RccFilter:
         position_form: PositionForm | None = None,
         envelope: float = 0.01,
         stop_test: StopTest = "paper",
+        redundancy: Redundancy = "scaling",
+        braking: Braking = "pin",
     ) -> None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
@@ -527,6 +556,8 @@ class RccFilter:
         _check_choice("law", law, ("hierarchy", "passive"))
         _check_choice("variant", variant, ("U+", "U"))
         _check_choice("stop_test", stop_test, ("paper", "bound"))
+        _check_choice("redundancy", redundancy, ("scaling", "sns"))
+        _check_choice("braking", braking, ("pin", "graded"))
         if position_form is None:
             position_form = "intuitive" if scheme == "algorithm1" else "compatible"
         _check_choice("position_form", position_form, ("compatible", "intuitive"))
@@ -542,6 +573,8 @@ class RccFilter:
         self.variant: UVariant = variant
         self.position_form: PositionForm = position_form
         self.stop_test: StopTest = stop_test
+        self.redundancy: Redundancy = redundancy
+        self.braking: Braking = braking
         self._packed()
 
     def _packed(self) -> None:
@@ -556,6 +589,7 @@ class RccFilter:
         stop = (_PAPER if self.stop_test == "paper" else _BOUND) if displaced else _NO_STOP
         choice = {"centre": _CENTRE, "max_deceleration": _MAX_DECELERATION, "damped_centre": _DAMPED_CENTRE}
         base = [self.position_form == "compatible", self.variant == "U+", displaced, 0, 0, self.law == "passive"]
+        base += [self.redundancy == "sns", self.braking == "graded"]
         self._flags: dict[tuple[bool, bool], tuple[np.ndarray, int, bool]] = {}  # (pairs?, operational?) -> flags
         for pairs in (False, True):
             for operational in (False, True):

@@ -164,6 +164,104 @@ def brake_interval(
     return lower, upper
 
 
+@nb.njit(**JIT)
+def capped_travel_fits(
+    reach: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    braking: np.ndarray,
+    v_dec: np.ndarray,
+    budget: np.ndarray,
+    triggered: np.ndarray,
+    a_min: np.ndarray,
+    a_max: np.ndarray,
+    dt: float,
+    tau: float,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    r"""Whether the speed cap of fraction ``tau`` keeps ``δ⁺_g ≤ budget_g`` for every triggered pair.
+
+    The braking joints' intervals become ``[max(lower, -c), min(upper, c)]``
+    with ``c = |v_dec| + τ·(max(|lower|, |upper|) - |v_dec|)`` [rad/s], written
+    into ``lo``, ``hi`` (n,) (the other joints keep theirs); ``δ⁺`` is
+    :func:`stop_travel_bound_into` of that box.
+    """
+    for j in range(lower.size):
+        if braking[j]:
+            top = max(abs(lower[j]), abs(upper[j]))
+            cap = abs(v_dec[j]) + tau * (top - abs(v_dec[j]))
+            lo[j], hi[j] = max(lower[j], -cap), min(upper[j], cap)
+        else:
+            lo[j], hi[j] = lower[j], upper[j]
+    for g in range(budget.size):
+        if not triggered[g]:
+            continue
+        s = 0.0
+        for j in range(lower.size):
+            if reach[g, j] > 0.0:
+                a = abs(hi[j]) * dt + abs(braking_displacement_of(hi[j], a_min[j], a_max[j], dt))
+                b = abs(lo[j]) * dt + abs(braking_displacement_of(lo[j], a_min[j], a_max[j], dt))
+                s += reach[g, j] * max(a, b)
+        if s > budget[g]:
+            return False
+    return True
+
+
+@nb.njit(**JIT)
+def graded_brake_into(
+    reach: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    braking: np.ndarray,
+    v_dec: np.ndarray,
+    distance: np.ndarray,
+    triggered: np.ndarray,
+    envelope: float,
+    a_min: np.ndarray,
+    a_max: np.ndarray,
+    dt: float,
+    budget: np.ndarray,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> float:  # pragma: no cover - compiled
+    r"""The braking (17) of the bound test as a speed cap instead of a pin; tightens ``lower``, ``upper`` in place.
+
+    Not in the paper. Pinning every braking joint at ``v_dec`` for one period
+    lets the test pass at the next one, from the slower state, and the task
+    then accelerates the arm back at full acceleration: the test switches on
+    and off every other period and the command alternates between the
+    acceleration limits. Here the braking joints get the widest speed cap
+    ``[max(lower, -c), min(upper, c)]`` (see :func:`capped_travel_fits`) under
+    which the travel bound of each triggered pair still fits its distance,
+    ``δ⁺_g ≤ d_g - e``: the largest fraction ``τ ∈ [0, 1)`` found by 24
+    bisections, every accepted ``τ`` checked. That box satisfies the condition
+    of the untriggered case of the invariant ``d ≥ B`` (``docs/stop_bound.md``)
+    for every pair, so the argument is unchanged; when no ``τ > 0`` fits, the
+    joints are pinned at ``v_dec`` (the triggered case), as before. Returns
+    ``τ`` (0: pinned). ``budget`` (m,), ``lo``, ``hi`` (n,) are scratch.
+    """
+    for g in range(distance.size):
+        budget[g] = distance[g] - envelope
+    tau, top = 0.0, 1.0
+    for _ in range(24):
+        mid = 0.5 * (tau + top)
+        if capped_travel_fits(reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, mid, lo, hi):
+            tau = mid
+        else:
+            top = mid
+    if tau > 0.0 and capped_travel_fits(
+        reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, tau, lo, hi
+    ):
+        for j in range(lower.size):
+            lower[j], upper[j] = lo[j], hi[j]
+        return tau
+    for j in range(lower.size):
+        if braking[j]:
+            lower[j], upper[j] = v_dec[j], v_dec[j]
+    return 0.0
+
+
 # -- broadcasting wrappers ---------------------------------------------------------------------------
 
 

@@ -31,6 +31,18 @@ PAPER_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
 }
 """Options of :class:`~rcc_gym.wrappers.SafetyFilter` per arm: the paper's simulations."""
 
+IMPROVED_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
+    "3r": {},
+    "7r": {},
+    "7r_wall": {},
+}
+"""This package's options on top of the paper's, per arm, where ``python -m benchmarks.task_quality`` measures them better."""
+
+DEFAULT_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
+    robot: PAPER_FILTER_OPTIONS[robot] | IMPROVED_FILTER_OPTIONS[robot] for robot in PAPER_FILTER_OPTIONS
+}
+"""The filter options each env id gets by default (``filter_kwargs`` go over them): the paper's, then ours."""
+
 
 def _filters() -> dict[str, Callable[..., gym.Env]]:
     from rcc_gym.wrappers import ClipFilter, SafetyFilter
@@ -78,7 +90,7 @@ def robot_spec(
         )
         return spec, {}
     if robot in ROBOTS:
-        return ROBOTS[robot], PAPER_FILTER_OPTIONS[robot]
+        return ROBOTS[robot], DEFAULT_FILTER_OPTIONS[robot]
     raise InvalidConfigError(f"robot must be one of {sorted(ROBOTS)} or None, got {robot!r}")
 
 
@@ -123,7 +135,9 @@ def make_env(
 
 __all__ = [
     "ENV_IDS",
+    "DEFAULT_FILTER_OPTIONS",
     "FILTER_NAMES",
+    "IMPROVED_FILTER_OPTIONS",
     "MAX_EPISODE_STEPS",
     "PAPER_FILTER_OPTIONS",
     "ROBOTS",

@@ -1,0 +1,208 @@
+"""How well the task is done through each filter: success, posture traps, chatter, jerk, tracking.
+
+    python -m benchmarks.task_quality [--episodes 100] [--out docs/results/task_quality.json]
+    python -m benchmarks.task_quality --quick
+
+Per env and per filter option, on held-out seeds (``SEED + i``: neither the
+evaluation's ``1_000_000 + i``, the curriculum's ``2_000_000 + i`` nor the
+speed benchmark's small ones):
+
+* the greedy proportional controller (:class:`rcc_gym.agents.ProportionalOperator`,
+  gain 5/s) in episodes of 10 s, read at 3 s (the envs' episode length) and at
+  10 s: success (final distance under 2 cm), misses that end with a joint at
+  a position limit (:func:`rcc_gym.evaluation.at_a_limit`), chatter and jerk
+  over the first 3 s;
+* the ideal local ceiling on the same episodes
+  (:class:`benchmarks.reach_ceiling.LocalCeiling`: the same request as a
+  bounded least squares within the position and velocity limits, on the raw
+  arm; no acceleration limit, the wall ignored);
+* the paper's operator (:mod:`rcc_gym.paper.operators`, one scenario per
+  arm): mean tracking error, chatter and jerk.
+
+Chatter: the share of control periods in which some joint's acceleration
+reverses sign while above half its limit on both periods. Jerk: per period
+the largest ``|Δa|/dt`` over the joints [rad/s³], its 99th percentile.
+Rows: the raw arm, the rcc filter with the paper's options, with each of
+this package's options on top, with the env's defaults, and the QP baseline
+on the defaults' constraints. Writes the JSON (``--out``) and prints a
+markdown table (``--markdown`` writes it to a file too).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import gymnasium as gym  # noqa: E402
+import numpy as np  # noqa: E402
+
+import rcc_gym  # noqa: E402, F401
+from benchmarks.reach_ceiling import IDS, LocalCeiling  # noqa: E402
+from rcc_gym.agents import make_agent  # noqa: E402
+from rcc_gym.envs.registration import DEFAULT_FILTER_OPTIONS, PAPER_FILTER_OPTIONS  # noqa: E402
+from rcc_gym.evaluation import EpisodeRecord, at_a_limit, run_episode  # noqa: E402
+from rcc_gym.train.curriculum import proportional  # noqa: E402
+
+SEED = 4_000_000
+"""First seed of the benchmark's episodes (held out from evaluation, curriculum and speed runs)."""
+
+SHORT, LONG = 300, 1000
+"""Episode lengths [periods of 0.01 s]: the envs' 3 s and 10 s."""
+
+ROBOT = {"RCC-3R-Reach-v0": "3r", "RCC-7R-Reach-v0": "7r", "RCC-7R-Wall-v0": "7r_wall"}
+
+OPTIONS: dict[str, dict[str, Any]] = {
+    "sns": {"redundancy": "sns"},
+    "graded": {"braking": "graded"},
+    "damped": {"displaced": "damped_centre"},
+}
+"""This package's filter options, each on top of the paper's (rows ``rcc paper + NAME``)."""
+
+
+def chatter_steps(record: EpisodeRecord) -> np.ndarray:
+    """Per period (T,): some joint's acceleration reversed sign, above half its limit on both periods."""
+    a = record.a
+    half = 0.5 * np.where(a > 0.0, record.a_max, -record.a_min)
+    big = np.abs(a) > half
+    flips = (a[1:] * a[:-1] < 0.0) & big[1:] & big[:-1]
+    return np.concatenate([[False], flips.any(axis=-1)])
+
+
+def jerk(record: EpisodeRecord) -> np.ndarray:
+    """Per period (T - 1,): the largest ``|Δa|/dt`` over the joints [rad/s³]."""
+    return np.abs(np.diff(record.a, axis=0)).max(axis=-1) / record.dt
+
+
+def _motion(records: list[EpisodeRecord], steps: int) -> dict[str, float]:
+    cut = [EpisodeRecord(**{**r.__dict__, "a": r.a[:steps]}) for r in records]
+    return {
+        "chatter": float(np.mean(np.concatenate([chatter_steps(r) for r in cut]))),
+        "jerk_p99": float(np.percentile(np.concatenate([jerk(r) for r in cut]), 99)),
+    }
+
+
+def greedy(env_id: str, episodes: int, safety_filter: str | None, options: dict | None) -> dict[str, Any]:
+    """The proportional controller (or the ceiling, ``safety_filter="ceiling"``) on 10 s episodes, read at 3 and 10 s."""
+    kwargs: dict[str, Any] = {"max_episode_steps": LONG}
+    if safety_filter == "ceiling":
+        env = gym.make(env_id, safety_filter=None, action_type="joint_velocity", **kwargs)
+        agent = LocalCeiling(env)
+    else:
+        env = gym.make(env_id, safety_filter=safety_filter, **kwargs, **({"filter_kwargs": options} if options else {}))
+        agent = proportional(env_id)
+    limits = env.unwrapped.limits
+    try:
+        records = [run_episode(env, agent, seed=SEED + i) for i in range(episodes)]
+    finally:
+        env.close()
+    out: dict[str, Any] = {}
+    for name, steps in (("3s", SHORT), ("10s", LONG)):
+        success = np.array([bool(r.success[steps - 1]) for r in records])
+        at_limit = np.array([bool(at_a_limit(r.q[steps - 1], limits)) for r in records])
+        out[f"success_{name}"] = float(success.mean())
+        out[f"misses_{name}"] = int((~success).sum())
+        out[f"misses_at_a_limit_{name}"] = int((~success & at_limit).sum())
+        out[f"successes_{name}"] = success.tolist()
+    out["violating_steps_3s"] = int(sum(int(r.violating[:SHORT].sum()) for r in records))
+    out |= _motion(records, SHORT)
+    return out
+
+
+def paper_operator(env_id: str, safety_filter: str | None, options: dict | None) -> dict[str, Any]:
+    """The paper's operator, one episode: mean tracking error [m], chatter, jerk."""
+    env = gym.make(env_id, safety_filter=safety_filter, **({"filter_kwargs": options} if options else {}))
+    try:
+        record = run_episode(env, make_agent("paper", env))
+    finally:
+        env.close()
+    return {"tracking_error": float(np.mean(record.error)), **_motion([record], len(record.a))}
+
+
+def rows_of(env_id: str) -> list[tuple[str, str | None, dict | None]]:
+    """``(label, safety_filter, filter_kwargs)`` of each row of an env."""
+    robot = ROBOT[env_id]
+    paper = {"redundancy": "scaling", "braking": "pin"} | PAPER_FILTER_OPTIONS[robot]
+    rows: list[tuple[str, str | None, dict | None]] = [("raw arm", None, None), ("rcc paper", "rcc", paper)]
+    rows += [(f"rcc paper + {name}", "rcc", paper | extra) for name, extra in OPTIONS.items()]
+    rows += [("rcc paper + " + " + ".join(OPTIONS), "rcc", paper | {k: v for e in OPTIONS.values() for k, v in e.items()})]
+    rows.append(("rcc default", "rcc", None))
+    rows.append(("qp (default constraints)", "qp", None))
+    rows.append(("qp (paper constraints)", "qp", paper))
+    rows.append(("local ceiling", "ceiling", None))
+    return rows
+
+
+def run(episodes: int, envs: tuple[str, ...]) -> dict[str, Any]:
+    """Every row of every env: ``{"episodes", "seed", "defaults", "envs": {id: [row, ...]}}``."""
+    result: dict[str, Any] = {"episodes": episodes, "seed": SEED, "defaults": DEFAULT_FILTER_OPTIONS, "envs": {}}
+    for env_id in envs:
+        rows = []
+        for label, safety_filter, options in rows_of(env_id):
+            start = time.perf_counter()
+            row = {"row": label, "filter": safety_filter or "none", "options": options}
+            row["greedy"] = greedy(env_id, episodes, safety_filter, options)
+            row["paper"] = None if safety_filter == "ceiling" else paper_operator(env_id, safety_filter, options)
+            row["seconds"] = round(time.perf_counter() - start, 1)
+            rows.append(row)
+            print(f"{env_id} | {label}: {_cells(row)} ({row['seconds']} s)", flush=True)
+        result["envs"][env_id] = rows
+    return result
+
+
+def _cells(row: dict[str, Any]) -> str:
+    g, p = row["greedy"], row["paper"]
+    cells = [
+        f"{g['success_3s']:.2f}",
+        f"{g['success_10s']:.2f}",
+        f"{g['misses_at_a_limit_3s']} of {g['misses_3s']}",
+        f"{100 * g['chatter']:.1f} %",
+        f"{g['jerk_p99']:.0f}",
+    ]
+    cells += ["–", "–", "–"] if p is None else [f"{p['tracking_error']:.3f}", f"{100 * p['chatter']:.1f} %", f"{p['jerk_p99']:.0f}"]
+    return " | ".join(cells)
+
+
+def markdown(result: dict[str, Any]) -> str:
+    """The result as one markdown table per env."""
+    lines = []
+    head = (
+        "| filter | greedy success 3 s | 10 s | misses at a limit (3 s) | chatter | jerk p99 [rad/s³] "
+        "| paper operator: tracking error [m] | chatter | jerk p99 |"
+    )
+    for env_id, rows in result["envs"].items():
+        lines += [f"**{env_id}** ({result['episodes']} episodes, seeds {result['seed']} + i)", "", head]
+        lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        for row in rows:
+            lines.append(f"| {row['row']} | {_cells(row)} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def main(argv: list[str] | None = None) -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    parser.add_argument("--episodes", type=int, default=100)
+    parser.add_argument("--quick", action="store_true", help="10 episodes per row")
+    parser.add_argument("--env", choices=IDS, default=None, help="one env only (default: all three)")
+    parser.add_argument("--out", default="docs/results/task_quality.json")
+    parser.add_argument("--markdown", default=None, help="also write the table to this file")
+    args = parser.parse_args(argv)
+    episodes = 10 if args.quick else args.episodes
+    if episodes < 1:
+        parser.error(f"--episodes must be >= 1, got {episodes}")
+    result = run(episodes, (args.env,) if args.env else IDS)
+    table = markdown(result)
+    print("\n" + table)
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    if args.markdown:
+        Path(args.markdown).write_text(table + "\n")
+
+
+if __name__ == "__main__":
+    main()
