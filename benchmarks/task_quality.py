@@ -62,7 +62,16 @@ OPTIONS: dict[str, dict[str, Any]] = {
     "graded": {"braking": "graded"},
     "damped": {"displaced": "damped_centre"},
 }
-"""This package's filter options, each on top of the paper's (rows ``rcc paper + NAME``)."""
+"""This package's filter options (rows ``rcc paper + NAME + ...``, on top of the paper's)."""
+
+COMBINATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
+    "reach": (("sns",), ("damped",), ("sns", "damped")),
+    "wall": (("sns",), ("graded",), ("sns", "graded"), ("graded", "damped"), ("sns", "graded", "damped")),
+}
+"""The combinations of :data:`OPTIONS` measured: the braking option only matters with obstacles."""
+
+SIGNATURE = {"redundancy": "scaling", "braking": "pin", "displaced": "centre"}
+"""The filter's own defaults of the options above (``RccFilter``'s signature)."""
 
 
 def chatter_steps(record: EpisodeRecord) -> np.ndarray:
@@ -125,15 +134,22 @@ def paper_operator(env_id: str, safety_filter: str | None, options: dict | None)
 
 
 def rows_of(env_id: str) -> list[tuple[str, str | None, dict | None]]:
-    """``(label, safety_filter, filter_kwargs)`` of each row of an env."""
+    """``(label, safety_filter, filter_kwargs)`` of each row of an env; the env's default is marked."""
     robot = ROBOT[env_id]
-    paper = {"redundancy": "scaling", "braking": "pin"} | PAPER_FILTER_OPTIONS[robot]
-    rows: list[tuple[str, str | None, dict | None]] = [("raw arm", None, None), ("rcc paper", "rcc", paper)]
-    rows += [(f"rcc paper + {name}", "rcc", paper | extra) for name, extra in OPTIONS.items()]
-    rows += [("rcc paper + " + " + ".join(OPTIONS), "rcc", paper | {k: v for e in OPTIONS.values() for k, v in e.items()})]
-    rows.append(("rcc default", "rcc", None))
-    rows.append(("qp (default constraints)", "qp", None))
-    rows.append(("qp (paper constraints)", "qp", paper))
+    paper = SIGNATURE | PAPER_FILTER_OPTIONS[robot]
+    default = SIGNATURE | DEFAULT_FILTER_OPTIONS[robot]
+    wall = "stop_test" in PAPER_FILTER_OPTIONS[robot]
+    rcc: list[tuple[str, dict]] = [("rcc paper", paper)]
+    for combination in COMBINATIONS["wall" if wall else "reach"]:
+        extra = {k: v for name in combination for k, v in OPTIONS[name].items()}
+        rcc.append(("rcc paper + " + " + ".join(combination), paper | extra))
+    if all(options != default for _, options in rcc):
+        rcc.append(("rcc", default))
+    rows: list[tuple[str, str | None, dict | None]] = [("raw arm", None, None)]
+    rows += [(label, "rcc", options) for label, options in rcc]
+    rows.append(("qp, the paper's constraints", "qp", paper))
+    if wall:  # the braking option changes the constraints; the others do not
+        rows.append(("qp, graded braking", "qp", paper | OPTIONS["graded"]))
     rows.append(("local ceiling", "ceiling", None))
     return rows
 
@@ -178,8 +194,10 @@ def markdown(result: dict[str, Any]) -> str:
     for env_id, rows in result["envs"].items():
         lines += [f"**{env_id}** ({result['episodes']} episodes, seeds {result['seed']} + i)", "", head]
         lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        default = SIGNATURE | DEFAULT_FILTER_OPTIONS[ROBOT[env_id]]
         for row in rows:
-            lines.append(f"| {row['row']} | {_cells(row)} |")
+            mark = " **(default)**" if row["filter"] == "rcc" and row["options"] == default else ""
+            lines.append(f"| {row['row']}{mark} | {_cells(row)} |")
         lines.append("")
     return "\n".join(lines)
 
@@ -191,15 +209,28 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--env", choices=IDS, default=None, help="one env only (default: all three)")
     parser.add_argument("--out", default="docs/results/task_quality.json")
     parser.add_argument("--markdown", default=None, help="also write the table to this file")
+    parser.add_argument("--render", action="store_true", help="only print (and write) the table of --out")
     args = parser.parse_args(argv)
+    if args.render:
+        table = markdown(json.loads(Path(args.out).read_text()))
+        print(table)
+        if args.markdown:
+            Path(args.markdown).write_text(table + "\n")
+        return
     episodes = 10 if args.quick else args.episodes
     if episodes < 1:
         parser.error(f"--episodes must be >= 1, got {episodes}")
     result = run(episodes, (args.env,) if args.env else IDS)
+    out = Path(args.out)
+    if args.env and out.is_file():  # one env: keep the others' rows of an earlier run with as many episodes
+        earlier = json.loads(out.read_text())
+        if earlier.get("episodes") == episodes and earlier.get("seed") == SEED:
+            result["envs"] = {k: v for k, v in earlier["envs"].items() if k != args.env} | result["envs"]
+            result["envs"] = {k: result["envs"][k] for k in IDS if k in result["envs"]}
     table = markdown(result)
     print("\n" + table)
-    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.out).write_text(json.dumps(result, indent=1) + "\n")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text(json.dumps(result, indent=1) + "\n")
     if args.markdown:
         Path(args.markdown).write_text(table + "\n")
 

@@ -278,6 +278,8 @@ def _finish(
 
 @nb.njit(**JIT)
 def _operational_batch(
+    v_prev: np.ndarray,
+    lim: np.ndarray,
     jac: np.ndarray,
     target: np.ndarray,
     x_b: np.ndarray,
@@ -305,7 +307,7 @@ def _operational_batch(
     gets weight 0, an obstacle row joins the first level) and the IVK is
     solved again; then :func:`_finish`.
 
-    Shapes: ``jac`` (B, m, n), ``target``/``x_b`` (B, m); ``jac2`` (B, m2, n),
+    Shapes: ``v_prev`` (B, n) and ``lim`` (6, n) as :func:`_prepare_batch`; ``jac`` (B, m, n), ``target``/``x_b`` (B, m); ``jac2`` (B, m2, n),
     ``xdot2`` (B, m2) (``m2 = 0``: no second task, leading size 1 allowed);
     ``null`` (B, n) or (1, 0); the rest as :func:`_prepare_batch` left them.
     Writes ``reals[_COMMAND]``, ``reals[_V_B]``, the passive and active flags,
@@ -325,6 +327,7 @@ def _operational_batch(
     xdot = np.empty(m)
     gram = np.empty((k + m + m2, k + m + m2 + 1))  # scratch of the solves
     work, rhs, free = np.empty((5, n)), np.empty(k + m + m2), np.empty(n, dtype=np.bool_)
+    range_up, range_down = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
     most = 1
     for b in range(big_b):
         v_b = reals[_V_B, b]
@@ -380,7 +383,12 @@ def _operational_batch(
                 exceedances_into(v_b, up, down, rows[b], room, ex)
         if sns and displaced and scale_factor_of(ex) < 1.0:  # redistribute over the joints with room
             weights = wp if it > 1 else w
-            saturate_in_null_space(a, xd, starts, weights, lam2, z, up, down, v_b, gram, work, rhs, free)
+            for i in range(n):  # which side of each interval is a range bound, not the acceleration (8)
+                range_up[i] = upper[b, i] < v_prev[b, i] + lim[5, i] * dt - tol
+                range_down[i] = lower[b, i] > v_prev[b, i] + lim[4, i] * dt + tol
+            saturate_in_null_space(
+                a, xd, starts, weights, lam2, z, up, down, range_up, range_down, v_b, gram, work, rhs, free
+            )
             exceedances_into(v_b, up, down, rows[b], room, ex)
         most = max(most, it)
         _finish(b, v_b, ex, room, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out, displaced, tol)
@@ -717,7 +725,7 @@ class RccFilter:
                 z = _flat(null_velocity - v_b0, batch, size, 1)  # counted from q_b
         state_flags, p = np.empty((2, size), dtype=bool), np.empty(size)
         iterations = _operational_batch(
-            _flat(jacobian, batch, size, 2), _flat(target, batch, size, 1), _flat(np.asarray(x_b), batch, size, 1),
+            _flat(v_prev, batch, size, 1), self._lim, _flat(jacobian, batch, size, 2), _flat(target, batch, size, 1), _flat(np.asarray(x_b), batch, size, 1),
             j2, x2, z, self._cfg, flags, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p,
         )  # fmt: skip
         return _result(batch, reals, joint_flags, pair_flags, state_flags, p, iterations)

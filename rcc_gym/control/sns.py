@@ -87,6 +87,8 @@ def saturate_in_null_space(
     z: np.ndarray,
     up: np.ndarray,
     down: np.ndarray,
+    range_up: np.ndarray,
+    range_down: np.ndarray,
     v: np.ndarray,
     g: np.ndarray,
     work: np.ndarray,
@@ -100,7 +102,12 @@ def saturate_in_null_space(
     null-space velocity, the solves' scratch); ``v`` holds on entry the
     solution of ``prioritized`` with these weights (the first pass), which
     is returned unchanged when it fits (``s* = 1``). ``up``, ``down`` (n,) the
-    rooms (25) [rad/s]. Scratch: ``work`` (5, n), ``rhs`` (rows,), ``free``
+    rooms (25) [rad/s]; ``range_up``, ``range_down`` (n,) bool: whether
+    that side of the joint's interval is a range bound (position (9)/(33),
+    velocity (7) or the braking (17)) rather than its acceleration bound (8).
+    Only a joint that would cross a range bound is saturated; when the most
+    critical joint is held by its acceleration bound, the task is scaled
+    (the paper's answer) with the joints saturated so far. Scratch: ``work`` (5, n), ``rhs`` (rows,), ``free``
     (n,) bool. ``s* = 0`` with ``v = 0`` when even ``q_b`` sits outside the
     rooms (rounding); the filter's scaling then decides.
     """
@@ -129,8 +136,11 @@ def saturate_in_null_space(
                 best[i] = s * sol_a[i] + sol_b[i]
         if j < 0:
             break
+        upward = sol_a[j] > 0.0 or (sol_a[j] == 0.0 and sol_b[j] > up[j])
+        if not (range_up[j] if upward else range_down[j]):
+            break  # held by its acceleration: scale, do not saturate
         free[j] = False  # saturate the critical joint at the bound it crosses
-        v_sat[j] = up[j] if sol_a[j] > 0.0 or (sol_a[j] == 0.0 and sol_b[j] > up[j]) else down[j]
+        v_sat[j] = up[j] if upward else down[j]
         w_free[j] = 0.0
         count = 0
         for i in range(n):

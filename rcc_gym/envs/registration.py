@@ -34,7 +34,9 @@ PAPER_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
 IMPROVED_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
     "3r": {},
     "7r": {},
-    "7r_wall": {},
+    # the wall: a speed cap instead of a pin when the stop bound fires, saturation in the null space, and
+    # the centre moved against the self-motion rather than the maximal deceleration (docs/control_law.md)
+    "7r_wall": {"braking": "graded", "redundancy": "sns", "displaced": "damped_centre"},
 }
 """This package's options on top of the paper's, per arm, where ``python -m benchmarks.task_quality`` measures them better."""
 
