@@ -97,7 +97,7 @@ def _motion(records: list[EpisodeRecord], steps: int) -> dict[str, float]:
 
 
 def greedy(env_id: str, episodes: int, safety_filter: str | None, options: dict | None) -> dict[str, Any]:
-    """The proportional controller (or the ceiling, ``safety_filter="ceiling"``) on 10 s episodes, read at 3 and 10 s."""
+    """The proportional controller (the ceiling: ``safety_filter="ceiling"``) on 10 s episodes, read at 3 and 10 s."""
     kwargs: dict[str, Any] = {"max_episode_steps": LONG}
     if safety_filter == "ceiling":
         env = gym.make(env_id, safety_filter=None, action_type="joint_velocity", **kwargs)
@@ -180,7 +180,9 @@ def _cells(row: dict[str, Any]) -> str:
         f"{100 * g['chatter']:.1f} %",
         f"{g['jerk_p99']:.0f}",
     ]
-    cells += ["–", "–", "–"] if p is None else [f"{p['tracking_error']:.3f}", f"{100 * p['chatter']:.1f} %", f"{p['jerk_p99']:.0f}"]
+    if p is None:
+        return " | ".join(cells + ["–", "–", "–"])
+    cells += [f"{p['tracking_error']:.3f}", f"{100 * p['chatter']:.1f} %", f"{p['jerk_p99']:.0f}"]
     return " | ".join(cells)
 
 

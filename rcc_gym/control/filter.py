@@ -307,7 +307,8 @@ def _operational_batch(
     gets weight 0, an obstacle row joins the first level) and the IVK is
     solved again; then :func:`_finish`.
 
-    Shapes: ``v_prev`` (B, n) and ``lim`` (6, n) as :func:`_prepare_batch`; ``jac`` (B, m, n), ``target``/``x_b`` (B, m); ``jac2`` (B, m2, n),
+    Shapes: ``v_prev`` (B, n) and ``lim`` (6, n) as :func:`_prepare_batch`; ``jac`` (B, m, n),
+    ``target``/``x_b`` (B, m); ``jac2`` (B, m2, n),
     ``xdot2`` (B, m2) (``m2 = 0``: no second task, leading size 1 allowed);
     ``null`` (B, n) or (1, 0); the rest as :func:`_prepare_batch` left them.
     Writes ``reals[_COMMAND]``, ``reals[_V_B]``, the passive and active flags,
@@ -734,8 +735,9 @@ class RccFilter:
                 z = _flat(null_velocity - v_b0, batch, size, 1)  # counted from q_b
         state_flags, p = np.empty((2, size), dtype=bool), np.empty(size)
         iterations = _operational_batch(
-            _flat(v_prev, batch, size, 1), self._lim, _flat(jacobian, batch, size, 2), _flat(target, batch, size, 1), _flat(np.asarray(x_b), batch, size, 1),
-            j2, x2, z, self._cfg, flags, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p,
+            _flat(v_prev, batch, size, 1), self._lim, _flat(jacobian, batch, size, 2), _flat(target, batch, size, 1),
+            _flat(np.asarray(x_b), batch, size, 1), j2, x2, z, self._cfg, flags, reals, rows, row_limits, joint_flags,
+            pair_flags, state_flags, p,
         )  # fmt: skip
         return _result(batch, reals, joint_flags, pair_flags, state_flags, p, iterations)
 
@@ -795,8 +797,8 @@ class RccFilter:
                 raise InvalidStateError(f"null_velocity must have shape ({n},), got {null_velocity.shape}")
             z = (null_velocity - reals[_V_B0, 0])[None]  # counted from q_b
         _operational_batch(
-            jacobian[None], target[None], np.asarray(x_b)[None], self._no_jac, self._no_vec, z, self._cfg, flags,
-            *out,
+            v_prev[None], self._lim, jacobian[None], target[None], np.asarray(x_b)[None], self._no_jac, self._no_vec, z,
+            self._cfg, flags, *out,
         )  # fmt: skip
         return _command_of(out)
 

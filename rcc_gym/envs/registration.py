@@ -38,7 +38,7 @@ IMPROVED_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
     # the centre moved against the self-motion rather than the maximal deceleration (docs/control_law.md)
     "7r_wall": {"braking": "graded", "redundancy": "sns", "displaced": "damped_centre"},
 }
-"""This package's options on top of the paper's, per arm, where ``python -m benchmarks.task_quality`` measures them better."""
+"""This package's options over the paper's, per arm, where `python -m benchmarks.task_quality` measures them better."""
 
 DEFAULT_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
     robot: PAPER_FILTER_OPTIONS[robot] | IMPROVED_FILTER_OPTIONS[robot] for robot in PAPER_FILTER_OPTIONS

@@ -9,6 +9,7 @@ import pytest
 import rcc_gym  # noqa: F401
 from rcc_gym.agents import make_agent
 from rcc_gym.control import braking_displacement
+from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS
 from rcc_gym.evaluation import run_episode
 
 CASES = [("reckless", "operational"), ("random", "joint_velocity"), ("bangbang", "joint_velocity")]
@@ -34,7 +35,9 @@ def test_stop_bound_never_penetrates_nor_breaks_limits(agent, action_type):
 def test_paper_stop_test_keeps_joint_limits_and_reports_every_graze(agent, action_type):
     # The paper's test (16) is a heuristic (its II-D-1): a link can enter the wall (measured over
     # 40 seeds of joint-velocity operators: up to 7.7 mm deep). It must never be silent about it.
-    env = gym.make("RCC-7R-Wall-v0", action_type=action_type, filter_kwargs={"stop_test": "paper"})
+    # The paper's scheme throughout (q_b at the maximal deceleration, its scaling), not the env's defaults.
+    paper = PAPER_FILTER_OPTIONS["7r_wall"] | {"stop_test": "paper", "redundancy": "scaling"}
+    env = gym.make("RCC-7R-Wall-v0", action_type=action_type, filter_kwargs=paper)
     arm = env.unwrapped
     for i in range(6):
         agent_ = make_agent(agent, env, seed=100 + i)
