@@ -3,7 +3,8 @@
     python -m benchmarks.speed [--quick] --out runs/bench.json
 
 (a) filter time per step on the same recorded states of RCC-7R-Wall-v0 (a
-    random operator through the rcc filter) for the rcc filter, qp and mink:
+    random operator through the rcc filter) for the rcc filter (the env's
+    defaults, and the paper's options), qp and mink:
     each filter's ``command()`` after ``set_state(q, v)``;
 (b) env steps per second of one env through ``gym.make`` (its default
     wrappers), for each id, raw and filtered, against Gymnasium's own
@@ -45,7 +46,7 @@ import numba
 import numpy as np
 
 import rcc_gym
-from rcc_gym.envs.registration import make_env
+from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS, make_env
 from rcc_gym.envs.vector import ArmReachVectorEnv
 from rcc_gym.robots.kinematics import DISTANCE_HORIZON
 
@@ -98,8 +99,10 @@ def filter_times(states: list, repeats: int) -> dict[str, Any]:
     """Per-call time of each filter's ``command()`` on the same states."""
     wrappers: dict[str, Any] = {}
     out: dict[str, Any] = {}
+    paper = {"redundancy": "scaling", "braking": "pin"} | PAPER_FILTER_OPTIONS["7r_wall"]
     variants = {
         "rcc": ("rcc", None),
+        "rcc_paper_options": ("rcc", paper),  # the env's defaults against the paper's, side by side
         "qp": ("qp", None),
         "mink": ("mink", None),
     }

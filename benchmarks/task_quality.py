@@ -59,14 +59,23 @@ ROBOT = {"RCC-3R-Reach-v0": "3r", "RCC-7R-Reach-v0": "7r", "RCC-7R-Wall-v0": "7r
 
 OPTIONS: dict[str, dict[str, Any]] = {
     "sns": {"redundancy": "sns"},
+    "sns_full": {"redundancy": "sns_full"},
     "graded": {"braking": "graded"},
     "damped": {"displaced": "damped_centre"},
 }
 """This package's filter options (rows ``rcc paper + NAME + ...``, on top of the paper's)."""
 
 COMBINATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
-    "reach": (("sns",), ("damped",), ("sns", "damped")),
-    "wall": (("sns",), ("graded",), ("sns", "graded"), ("graded", "damped"), ("sns", "graded", "damped")),
+    "reach": (("sns",), ("sns_full",), ("damped",), ("sns", "damped")),
+    "wall": (
+        ("sns",),
+        ("sns_full",),
+        ("graded",),
+        ("sns", "graded"),
+        ("graded", "damped"),
+        ("sns", "graded", "damped"),
+        ("sns_full", "graded", "damped"),
+    ),
 }
 """The combinations of :data:`OPTIONS` measured: the braking option only matters with obstacles."""
 
@@ -186,20 +195,30 @@ def _cells(row: dict[str, Any]) -> str:
     return " | ".join(cells)
 
 
+def _beyond(rows: list[dict[str, Any]]) -> dict[str, int]:
+    """Per row label: its 3 s misses that the local ceiling solves (the others no local law solves either)."""
+    ceiling = next((r for r in rows if r["filter"] == "ceiling"), None)
+    if ceiling is None:
+        return {}
+    solved = np.array(ceiling["greedy"]["successes_3s"])
+    return {r["row"]: int(np.sum(solved & ~np.array(r["greedy"]["successes_3s"]))) for r in rows}
+
+
 def markdown(result: dict[str, Any]) -> str:
     """The result as one markdown table per env."""
     lines = []
     head = (
         "| filter | greedy success 3 s | 10 s | misses at a limit (3 s) | chatter | jerk p99 [rad/s³] "
-        "| paper operator: tracking error [m] | chatter | jerk p99 |"
+        "| paper operator: tracking error [m] | chatter | jerk p99 | misses the ceiling solves |"
     )
     for env_id, rows in result["envs"].items():
         lines += [f"**{env_id}** ({result['episodes']} episodes, seeds {result['seed']} + i)", "", head]
-        lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+        lines.append("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
         default = SIGNATURE | DEFAULT_FILTER_OPTIONS[ROBOT[env_id]]
+        beyond = _beyond(rows)
         for row in rows:
             mark = " **(default)**" if row["filter"] == "rcc" and row["options"] == default else ""
-            lines.append(f"| {row['row']}{mark} | {_cells(row)} |")
+            lines.append(f"| {row['row']}{mark} | {_cells(row)} | {beyond.get(row['row'], '–')} |")
         lines.append("")
     return "\n".join(lines)
 

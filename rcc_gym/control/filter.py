@@ -69,7 +69,7 @@ from rcc_gym.errors import InvalidConfigError, InvalidStateError
 
 Scheme = Literal["displaced", "algorithm1"]
 Law = Literal["hierarchy", "passive"]
-Redundancy = Literal["scaling", "sns"]
+Redundancy = Literal["scaling", "sns", "sns_full"]
 Braking = Literal["pin", "graded"]
 
 BOX_TOLERANCE = 1e-9
@@ -327,7 +327,7 @@ def _operational_batch(
     up, down, room, w, wp = np.empty(n), np.empty(n), np.empty(k), np.empty(n), np.empty(n)
     xdot = np.empty(m)
     gram = np.empty((k + m + m2, k + m + m2 + 1))  # scratch of the solves
-    work, rhs, free = np.empty((5, n)), np.empty(k + m + m2), np.empty(n, dtype=np.bool_)
+    work, rhs, free = np.empty((8, n)), np.empty(2 * (k + m + m2)), np.empty(n, dtype=np.bool_)
     range_up, range_down = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
     most = 1
     for b in range(big_b):
@@ -385,8 +385,9 @@ def _operational_batch(
         if sns and displaced and scale_factor_of(ex) < 1.0:  # redistribute over the joints with room
             weights = wp if it > 1 else w
             for i in range(n):  # which side of each interval is a range bound, not the acceleration (8)
-                range_up[i] = upper[b, i] < v_prev[b, i] + lim[5, i] * dt - tol
-                range_down[i] = lower[b, i] > v_prev[b, i] + lim[4, i] * dt + tol
+                full = flags[_SNS] == 2  # "sns_full": every bound saturates
+                range_up[i] = full or upper[b, i] < v_prev[b, i] + lim[5, i] * dt - tol
+                range_down[i] = full or lower[b, i] > v_prev[b, i] + lim[4, i] * dt + tol
             saturate_in_null_space(
                 a, xd, starts, weights, lam2, z, up, down, range_up, range_down, v_b, gram, work, rhs, free
             )
@@ -533,7 +534,11 @@ class RccFilter:
             scaled by (26)) or ``"sns"`` (this package's: a joint whose share
             would leave its room is saturated at its bound and the task
             redistributed over the others before (26); operational requests,
-            see :mod:`rcc_gym.control.sns`).
+            see :mod:`rcc_gym.control.sns`). ``"sns"`` saturates a joint only at
+            a range bound (position, velocity, braking) and scales the task
+            when the acceleration bound (8) holds it; ``"sns_full"``
+            saturates at the acceleration bound too, as the published
+            method does with its one interval per joint.
         braking: with ``stop_test="bound"``, ``"pin"`` (a braking joint gets
             ``v_dec`` exactly) or ``"graded"`` (the widest speed cap under which
             the travel bound still fits, pinned when none does; this
@@ -565,7 +570,7 @@ class RccFilter:
         _check_choice("law", law, ("hierarchy", "passive"))
         _check_choice("variant", variant, ("U+", "U"))
         _check_choice("stop_test", stop_test, ("paper", "bound"))
-        _check_choice("redundancy", redundancy, ("scaling", "sns"))
+        _check_choice("redundancy", redundancy, ("scaling", "sns", "sns_full"))
         _check_choice("braking", braking, ("pin", "graded"))
         if position_form is None:
             position_form = "intuitive" if scheme == "algorithm1" else "compatible"
@@ -598,7 +603,7 @@ class RccFilter:
         stop = (_PAPER if self.stop_test == "paper" else _BOUND) if displaced else _NO_STOP
         choice = {"centre": _CENTRE, "max_deceleration": _MAX_DECELERATION, "damped_centre": _DAMPED_CENTRE}
         base = [self.position_form == "compatible", self.variant == "U+", displaced, 0, 0, self.law == "passive"]
-        base += [self.redundancy == "sns", self.braking == "graded"]
+        base += [("scaling", "sns", "sns_full").index(self.redundancy), self.braking == "graded"]
         self._flags: dict[tuple[bool, bool], tuple[np.ndarray, int, bool]] = {}  # (pairs?, operational?) -> flags
         for pairs in (False, True):
             for operational in (False, True):

@@ -78,6 +78,36 @@ def task_scale_of(
 
 
 @nb.njit(**JIT)
+def _split_into(
+    a: np.ndarray,
+    xd: np.ndarray,
+    starts: np.ndarray,
+    w_free: np.ndarray,
+    lam2: float,
+    z: np.ndarray,
+    v_sat: np.ndarray,
+    rhs: np.ndarray,
+    g: np.ndarray,
+    out_a: np.ndarray,
+    out_b: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""``a = P_S(ẋ, z)`` and ``b = v_S - P_S(J v_S, 0)`` over the levels of ``starts`` (see the module).
+
+    ``rhs`` (rows,) is scratch; ``g`` that of :func:`~rcc_gym.control.ivk.prioritized`.
+    """
+    n, rows = w_free.size, starts[starts.size - 1]
+    prioritized(a[:rows], xd[:rows], starts, w_free, lam2, z, out_a, g)
+    for r in range(rows):
+        s_r = 0.0
+        for i in range(n):
+            s_r += a[r, i] * v_sat[i]
+        rhs[r] = -s_r
+    prioritized(a[:rows], rhs[:rows], starts, w_free, lam2, z[:0], out_b, g)
+    for i in range(n):
+        out_b[i] += v_sat[i]
+
+
+@nb.njit(**JIT)
 def saturate_in_null_space(
     a: np.ndarray,
     xd: np.ndarray,
@@ -99,42 +129,50 @@ def saturate_in_null_space(
 
     ``a``, ``xd``, ``starts``, ``w``, ``lam2``, ``z``, ``g`` as
     :func:`~rcc_gym.control.ivk.prioritized` (the levels, the weights, the
-    null-space velocity, the solves' scratch); ``v`` holds on entry the
-    solution of ``prioritized`` with these weights (the first pass), which
-    is returned unchanged when it fits (``s* = 1``). ``up``, ``down`` (n,) the
-    rooms (25) [rad/s]; ``range_up``, ``range_down`` (n,) bool: whether
-    that side of the joint's interval is a range bound (position (9)/(33),
-    velocity (7) or the braking (17)) rather than its acceleration bound (8).
-    Only a joint that would cross a range bound is saturated; when the most
-    critical joint is held by its acceleration bound, the task is scaled
-    (the paper's answer) with the joints saturated so far. Scratch: ``work`` (5, n), ``rhs`` (rows,), ``free``
-    (n,) bool. ``s* = 0`` with ``v = 0`` when even ``q_b`` sits outside the
-    rooms (rounding); the filter's scaling then decides.
+    null-space velocity, the solves' scratch); ``starts`` has 4 entries: the
+    passive obstacle rows, the task, the second task. ``v`` is overwritten.
+    ``up``, ``down`` (n,) the rooms (25) [rad/s]; ``range_up``, ``range_down``
+    (n,) bool: whether that side of the joint's interval is a range bound
+    (position (9)/(33), velocity (7) or the braking (17)) rather than its
+    acceleration bound (8). Only a joint that would cross a range bound is
+    saturated; when the most critical joint is held by its acceleration
+    bound, the task is scaled (the paper's answer) with the joints
+    saturated so far.
+
+    The saturation runs on the levels down to the task. A second task and
+    ``z`` are added afterwards with the weights of the chosen set, in the
+    null space of the task, and scaled on their own by the largest factor in
+    [0, 1] that keeps every joint in its room: they never take room from the
+    task above them (strict priority, as in (23)).
+
+    Scratch: ``work`` (8, n), ``rhs`` (2·rows,), ``free`` (n,) bool. ``s* = 0``
+    with ``v = 0`` when even ``q_b`` sits outside the rooms (rounding); the
+    filter's scaling then decides.
     """
     n = w.size
-    rows = starts[starts.size - 1]
-    needed = starts[2] if starts.size > 2 else rows  # the rows above and of the task
+    needed = starts[2]  # the rows above and of the task
     sol_a, sol_b, v_sat, w_free, best = work[0], work[1], work[2], work[3], work[4]
+    w_best, sat_best, lower_part = work[5], work[6], work[7]
+    top = starts.copy()
+    top[3] = top[2]  # the levels down to the task
     for i in range(n):
         free[i] = True
-        sol_a[i] = v[i]
-        sol_b[i] = 0.0
         v_sat[i] = 0.0
         w_free[i] = w[i]
         best[i] = 0.0
+        w_best[i] = w[i]
+        sat_best[i] = 0.0
+    _split_into(a, xd, top, w_free, lam2, z[:0], v_sat, rhs, g, sol_a, sol_b)
     s_best = -1.0
-    no_null = z[:0]
     for _ in range(n):
         s, j = task_scale_of(sol_a, sol_b, up, down, free)
-        if s >= 1.0:
-            for i in range(n):
-                v[i] = sol_a[i] + sol_b[i]
-            return 1.0
         if s > s_best:
             s_best = s
             for i in range(n):
                 best[i] = s * sol_a[i] + sol_b[i]
-        if j < 0:
+                w_best[i] = w_free[i]
+                sat_best[i] = v_sat[i]
+        if s >= 1.0 or j < 0:
             break
         upward = sol_a[j] > 0.0 or (sol_a[j] == 0.0 and sol_b[j] > up[j])
         if not (range_up[j] if upward else range_down[j]):
@@ -147,15 +185,21 @@ def saturate_in_null_space(
             count += w_free[i] > 0.0
         if count < needed:
             break
-        prioritized(a[:rows], xd[:rows], starts, w_free, lam2, z, sol_a, g)
-        for r in range(rows):
-            s_r = 0.0
-            for i in range(n):
-                s_r += a[r, i] * v_sat[i]
-            rhs[r] = -s_r
-        prioritized(a[:rows], rhs[:rows], starts, w_free, lam2, no_null, sol_b, g)
-        for i in range(n):
-            sol_b[i] += v_sat[i]
+        _split_into(a, xd, top, w_free, lam2, z[:0], v_sat, rhs, g, sol_a, sol_b)
+    s_best = max(s_best, 0.0)
     for i in range(n):
         v[i] = best[i]
-    return max(s_best, 0.0)
+    if starts[3] > starts[2] or z.size:  # the second task and z, below the task, with the room left
+        rows = starts[3]
+        scaled = rhs[rows : 2 * rows]
+        for r in range(rows):  # the task at the scale it got, the levels around it as they are
+            scaled[r] = s_best * xd[r] if starts[1] <= r < starts[2] else xd[r]
+        _split_into(a, scaled, starts, w_best, lam2, z, sat_best, rhs[:rows], g, sol_a, sol_b)
+        for i in range(n):
+            free[i] = True
+            lower_part[i] = sol_a[i] + sol_b[i] - best[i]
+        t = task_scale_of(lower_part, best, up, down, free)[0]
+        if t > 0.0:
+            for i in range(n):
+                v[i] = best[i] + t * lower_part[i]
+    return s_best

@@ -31,6 +31,8 @@ TOL = 1e-9
 
 DISPLACED = ("centre", "max_deceleration", "damped_centre")
 LAWS = ("hierarchy", "passive")
+REDUNDANCY = ("scaling", "sns")
+BRAKING = ("pin", "graded")
 
 # -- helpers --------------------------------------------------------------------------------
 
@@ -198,15 +200,16 @@ def test_infeasible_second_task_is_met_in_least_squares_below_the_first() -> Non
     displaced=st.sampled_from(DISPLACED),
     law=st.sampled_from(LAWS),
     with_secondary=st.booleans(),
+    redundancy=st.sampled_from(REDUNDANCY),
 )
 def test_operational_command_satisfies_every_row(
-    seed: int, n: int, dt: float, displaced: str, law: str, with_secondary: bool
+    seed: int, n: int, dt: float, displaced: str, law: str, with_secondary: bool, redundancy: str
 ) -> None:
     """Closed loop, 16 random linear robots x 40 steps: command in the box, p in [0, 1]."""
     rng = np.random.default_rng(seed)
     batch, m = 16, int(rng.integers(1, min(n, 3) + 1))
     lim = random_limits(rng, n)
-    filt = RccFilter(lim, dt, displaced=displaced, law=law)  # type: ignore[arg-type]
+    filt = RccFilter(lim, dt, displaced=displaced, law=law, redundancy=redundancy)  # type: ignore[arg-type]
     jac = rng.normal(size=(batch, m, n))
     x0 = rng.normal(size=(batch, m))
     forward = linear_forward(x0, jac)
@@ -338,9 +341,10 @@ def test_joint_with_zero_width_gets_no_share() -> None:
 # -- batch broadcasting -----------------------------------------------------------------------
 
 
+@pytest.mark.parametrize("redundancy", REDUNDANCY)
 @pytest.mark.parametrize("displaced", DISPLACED)
 @pytest.mark.parametrize("law", LAWS)
-def test_batch_equals_elementwise(displaced: str, law: str) -> None:
+def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> None:
     rng = np.random.default_rng(11)
     n, m, batch, dt = 4, 2, 8, 0.02
     lim = random_limits(rng, n)
@@ -356,7 +360,7 @@ def test_batch_equals_elementwise(displaced: str, law: str) -> None:
     gap = rng.uniform(0.0, 0.1, (batch, 2))
     gap[0, 0] = -0.01
     offset = gap - start.distance
-    filt = RccFilter(lim, dt, displaced=displaced, law=law, ex_max=50.0)  # type: ignore[arg-type]
+    filt = RccFilter(lim, dt, displaced=displaced, law=law, ex_max=50.0, redundancy=redundancy)  # type: ignore[arg-type]
     whole = filt.operational(
         q, v_prev, jac, target, linear_forward(x0, jac), plane_obstacles(q, p0, jp, normal, offset)
     )
@@ -395,8 +399,12 @@ def test_batch_equals_elementwise(displaced: str, law: str) -> None:
     displaced=st.sampled_from(DISPLACED),
     law=st.sampled_from(LAWS),
     stop_test=st.sampled_from(("paper", "bound")),
+    redundancy=st.sampled_from(REDUNDANCY),
+    braking=st.sampled_from(BRAKING),
 )
-def test_obstacle_rows_are_satisfied_or_reported(seed: int, n: int, displaced: str, law: str, stop_test: str) -> None:
+def test_obstacle_rows_are_satisfied_or_reported(
+    seed: int, n: int, displaced: str, law: str, stop_test: str, redundancy: str, braking: str
+) -> None:
     r"""Closed loop toward targets behind walls: ``J_A v <= d/dt`` (5) holds unless reported.
 
     With a linear robot the next distance is exactly ``d - J_A v dt``, so a met
@@ -409,7 +417,7 @@ def test_obstacle_rows_are_satisfied_or_reported(seed: int, n: int, displaced: s
     rng = np.random.default_rng(seed)
     dt, batch, pairs = 0.01, 8, 3
     lim = random_limits(rng, n)
-    filt = RccFilter(lim, dt, displaced=displaced, law=law, stop_test=stop_test)  # type: ignore[arg-type]
+    filt = RccFilter(lim, dt, displaced=displaced, law=law, stop_test=stop_test, redundancy=redundancy, braking=braking)  # type: ignore[arg-type]
     jac = rng.normal(scale=0.5, size=(batch, 3, n))  # task: a 3-D point
     x0 = rng.normal(size=(batch, 3))
     forward = linear_forward(x0, jac)

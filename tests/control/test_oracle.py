@@ -409,12 +409,19 @@ def test_joint_velocity_against_the_qp(seed: int, n: int, displaced: str, stop_t
 
 @settings(max_examples=25, deadline=None, database=None)
 @given(
-    seed=st.integers(0, 2**32 - 1), n=st.integers(2, 7), displaced=st.sampled_from(DISPLACED), law=st.sampled_from(LAWS)
+    seed=st.integers(0, 2**32 - 1),
+    n=st.integers(2, 7),
+    displaced=st.sampled_from(DISPLACED),
+    law=st.sampled_from(LAWS),
+    redundancy=st.sampled_from(("scaling", "sns")),
+    braking=st.sampled_from(("pin", "graded")),
 )
-def test_operational_command_is_feasible_for_the_qp(seed: int, n: int, displaced: str, law: str) -> None:
+def test_operational_command_is_feasible_for_the_qp(
+    seed: int, n: int, displaced: str, law: str, redundancy: str, braking: str
+) -> None:
     """The filter's command is a feasible point of the QP's rows whenever it reports no fallback."""
     rng, lim, dt, q, v_prev, jac, target, x0, obstacles = _problem(seed, n, 2, batch=8, pairs=3)
-    filt = RccFilter(lim, dt, displaced=displaced, law=law, stop_test="bound")  # type: ignore[arg-type]
+    filt = RccFilter(lim, dt, displaced=displaced, law=law, stop_test="bound", redundancy=redundancy, braking=braking)  # type: ignore[arg-type]
     res = filt.operational(q, v_prev, jac, target, linear_forward(x0, jac), obstacles)
     c = filt.constraints(q, v_prev, obstacles)
     np.testing.assert_array_equal(res.lower, c.lower)

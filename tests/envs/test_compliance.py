@@ -67,6 +67,29 @@ def test_filter_keeps_every_limit(env_id: str, action_type: str, operator: str) 
         assert rec.min_limit_margin < 0.05
 
 
+FILTER_VARIANTS = {
+    "scaling": {"redundancy": "scaling", "braking": "pin", "displaced": "centre"},
+    "sns_full": {"redundancy": "sns_full", "braking": "graded", "displaced": "damped_centre"},
+}
+"""Filter options other than the ids' defaults: the paper's scaling and braking, and every option of this package on."""
+
+
+@pytest.mark.parametrize("variant", list(FILTER_VARIANTS))
+@pytest.mark.parametrize("env_id", BUILTIN_IDS)
+def test_filter_options_keep_every_limit(env_id: str, variant: str) -> None:
+    """The guarantees do not depend on the options: every operator, operational and hybrid actions."""
+    for action_type in ("operational", "hybrid"):
+        env = make(env_id, action_type=action_type, safety_filter="rcc", filter_kwargs=FILTER_VARIANTS[variant])
+        operators = dict(OPERATORS) | ({"wall": wall_seeking_operator} if env_id == WALL_ID else {})
+        if action_type != "operational":
+            operators.pop("wall", None)
+        for make_operator in operators.values():
+            rec = run_episodes(env, make_operator, range(2))
+            assert_compliant(rec)
+            assert_consistent(rec)
+            assert rec.min_distance >= 0.0 or env_id != WALL_ID
+
+
 @pytest.mark.parametrize("action_type", ACTION_TYPES)
 def test_filter_keeps_the_arm_off_the_wall(action_type: str) -> None:
     env = make(WALL_ID, action_type=action_type, safety_filter="rcc")

@@ -114,3 +114,22 @@ def test_paper_wall_scenario_events():
     settle = events["each DOF at rest from"]
     assert settle["DOF1"] is not None and settle["DOF4"] is not None
     assert settle["DOF7"] is None or settle["DOF7"] > max(settle["DOF1"], settle["DOF4"])
+
+
+def _reversals(options: dict | None) -> float:
+    """Share of steps of the paper's operator at the wall with an acceleration reversal above half a limit."""
+    from benchmarks.task_quality import chatter_steps
+
+    env = gym.make("RCC-7R-Wall-v0", **({"filter_kwargs": options} if options else {}))
+    record = run_episode(env, make_agent("paper", env))
+    assert record.costs.sum() == 0.0 and np.nanmin(record.distance) >= 0.0
+    return float(chatter_steps(record).mean())
+
+
+def test_the_default_filter_does_not_chatter_at_the_wall():
+    # The paper's IV-B scheme alternates between the acceleration limits (the stop test switching on and off,
+    # q_b on the edge of the box, docs/control_law.md); the defaults (graded braking, SNS, damped centre) do not.
+    paper = PAPER_FILTER_OPTIONS["7r_wall"] | {"redundancy": "scaling", "braking": "pin"}
+    assert _reversals(paper) > 0.3
+    assert _reversals(paper | {"braking": "graded"}) < _reversals(paper) - 0.05  # the stop test's part
+    assert _reversals(None) < 0.05
