@@ -204,8 +204,20 @@ def _beyond(rows: list[dict[str, Any]]) -> dict[str, int]:
     return {r["row"]: int(np.sum(solved & ~np.array(r["greedy"]["successes_3s"]))) for r in rows}
 
 
+def defaults_table() -> str:
+    """Each env id's filter options over the paper's (:data:`rcc_gym.envs.registration.DEFAULT_FILTER_OPTIONS`)."""
+    lines = ["| id | the paper's options | this package's defaults over them |", "|---|---|---|"]
+    for env_id, robot in ROBOT.items():
+        paper = ", ".join(f"`{k}={v!r}`" for k, v in PAPER_FILTER_OPTIONS[robot].items()) or "the signature's"
+        ours = {k: v for k, v in DEFAULT_FILTER_OPTIONS[robot].items() if PAPER_FILTER_OPTIONS[robot].get(k) != v}
+        lines.append(
+            f"| `{env_id}` | {paper} | " + (", ".join(f"`{k}={v!r}`" for k, v in ours.items()) or "none") + " |"
+        )
+    return "\n".join(lines)
+
+
 def markdown(result: dict[str, Any]) -> str:
-    """The result as one markdown table per env."""
+    """The result as one markdown table per env, then the defaults."""
     lines = []
     head = (
         "| filter | greedy success 3 s | 10 s | misses at a limit (3 s) | chatter | jerk p99 [rad/s³] "
@@ -220,7 +232,7 @@ def markdown(result: dict[str, Any]) -> str:
             mark = " **(default)**" if row["filter"] == "rcc" and row["options"] == default else ""
             lines.append(f"| {row['row']}{mark} | {_cells(row)} | {beyond.get(row['row'], '–')} |")
         lines.append("")
-    return "\n".join(lines)
+    return "\n".join(lines + [defaults_table(), ""])
 
 
 def main(argv: list[str] | None = None) -> None:

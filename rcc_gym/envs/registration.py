@@ -38,7 +38,7 @@ IMPROVED_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
     "7r": {"redundancy": "sns"},
     # the wall: a speed cap instead of a pin when the stop bound fires, saturation in the null space, and
     # the centre moved against the self-motion rather than the maximal deceleration (docs/control_law.md)
-    "7r_wall": {"braking": "graded", "redundancy": "sns", "displaced": "damped_centre"},
+    "7r_wall": {"braking": "graded", "redundancy": "sns_full", "displaced": "damped_centre"},
 }
 """This package's options over the paper's, per arm, where `python -m benchmarks.task_quality` measures them better."""
 
