@@ -43,7 +43,7 @@ import numba as nb
 import numpy as np
 
 from rcc_gym.control._jit import JIT
-from rcc_gym.control.ivk import prioritized
+from rcc_gym.control.ivk import cho_solve, damped_gram_factor, prioritized
 
 
 @nb.njit(**JIT)
@@ -96,6 +96,27 @@ def _split_into(
     ``rhs`` (rows,) is scratch; ``g`` that of :func:`~rcc_gym.control.ivk.prioritized`.
     """
     n, rows = w_free.size, starts[starts.size - 1]
+    lo, hi = starts[1], starts[2]
+    if starts[0] == lo and hi == rows and z.size == 0:  # the task alone: one factor, two solves
+        jac, y = a[lo:hi], rhs[: hi - lo]
+        chol = damped_gram_factor(jac, w_free, lam2, g)
+        for part in range(2):
+            for r in range(hi - lo):
+                if part == 0:
+                    y[r] = xd[lo + r]
+                else:
+                    s_r = 0.0
+                    for i in range(n):
+                        s_r += jac[r, i] * v_sat[i]
+                    y[r] = -s_r
+            cho_solve(chol, y)
+            out = out_a if part == 0 else out_b
+            for i in range(n):
+                s_i = 0.0
+                for r in range(hi - lo):
+                    s_i += jac[r, i] * y[r]
+                out[i] = w_free[i] * s_i + (v_sat[i] if part == 1 else 0.0)
+        return
     prioritized(a[:rows], xd[:rows], starts, w_free, lam2, z, out_a, g)
     for r in range(rows):
         s_r = 0.0
@@ -130,7 +151,7 @@ def saturate_in_null_space(
     ``a``, ``xd``, ``starts``, ``w``, ``lam2``, ``z``, ``g`` as
     :func:`~rcc_gym.control.ivk.prioritized` (the levels, the weights, the
     null-space velocity, the solves' scratch); ``starts`` has 4 entries: the
-    passive obstacle rows, the task, the second task. ``v`` is overwritten.
+    passive obstacle rows, the task, the second task.
     ``up``, ``down`` (n,) the rooms (25) [rad/s]; ``range_up``, ``range_down``
     (n,) bool: whether that side of the joint's interval is a range bound
     (position (9)/(33), velocity (7) or the braking (17)) rather than its
@@ -143,7 +164,9 @@ def saturate_in_null_space(
     ``z`` are added afterwards with the weights of the chosen set, in the
     null space of the task, and scaled on their own by the largest factor in
     [0, 1] that keeps every joint in its room: they never take room from the
-    task above them (strict priority, as in (23)).
+    task above them (strict priority, as in (23)). Without them, ``v`` holds
+    on entry the first pass (``prioritized`` with the weights ``w``), which
+    is not solved again.
 
     Scratch: ``work`` (8, n), ``rhs`` (2·rows,), ``free`` (n,) bool. ``s* = 0``
     with ``v = 0`` when even ``q_b`` sits outside the rooms (rounding); the
@@ -162,7 +185,12 @@ def saturate_in_null_space(
         best[i] = 0.0
         w_best[i] = w[i]
         sat_best[i] = 0.0
-    _split_into(a, xd, top, w_free, lam2, z[:0], v_sat, rhs, g, sol_a, sol_b)
+    if starts[3] == starts[2] and z.size == 0:  # v holds the first pass already: the same problem
+        for i in range(n):
+            sol_a[i] = v[i]
+            sol_b[i] = 0.0
+    else:
+        _split_into(a, xd, top, w_free, lam2, z[:0], v_sat, rhs, g, sol_a, sol_b)
     s_best = -1.0
     for _ in range(n):
         s, j = task_scale_of(sol_a, sol_b, up, down, free)

@@ -80,7 +80,7 @@ def test_sns_matches_a_numpy_reference(seed: int, n: int, m: int) -> None:
     w = rng.uniform(0.2, 1.0, n)
     up, down = rng.uniform(0.0, 1.0, n), -rng.uniform(0.0, 1.0, n)
     range_up, range_down = rng.random(n) < 0.7, rng.random(n) < 0.7
-    v = np.empty(n)
+    v = w * (jac.T @ np.linalg.solve(jac @ np.diag(w) @ jac.T + LAM2 * np.eye(m), xdot))  # the first pass
     starts = np.array([0, 0, m, m])
     g, work, rhs, free = np.empty((m, m + 1)), np.empty((8, n)), np.empty(2 * m), np.empty(n, bool)
     s = saturate_in_null_space(
