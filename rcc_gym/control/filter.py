@@ -458,7 +458,9 @@ class FilterResult:
         lower, upper: the admissible box after braking (17), (..., n).
         v_b0: ``(q_b - q)/dt`` [rad/s], (..., n); ``q_b = q + v_b0·dt``.
         v_b: the IVK solution from ``q_b`` before scaling, (..., n).
-        p: the scaling factor (26), in [0, 1], shape (...,).
+        p: the scaling factor (26), in [0, 1], shape (...,). With
+            ``redundancy="sns"`` it scales the SNS increment ``v_b``, whose
+            own task scale is inside it: 1 whenever SNS found room.
         braking: joints forced to brake by (17), (..., n).
         triggered: obstacle pairs whose stop test (16) fired, (..., m).
         passive_joints, passive_obstacles: rows avoided passively, (..., n), (..., m).

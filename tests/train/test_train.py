@@ -135,7 +135,10 @@ def test_evaluate_policy_with_costs_is_seeded_and_counts() -> None:
     assert set(a["violations"]) == set(COST_KINDS)
     assert a["mean_final_distance"] < 0.05  # the scripted policy reaches
     assert sum(a["violations"].values()) > 0  # a gain-10 controller breaks the raw arm's limits
-    safe = evaluate_policy_with_costs(_TowardTarget(), ENV, 2, seed=3, safety_filter="rcc")
+    # the paper's scaling: with SNS (the default) the task is scaled inside the redistribution and p stays 1
+    safe = evaluate_policy_with_costs(
+        _TowardTarget(), ENV, 2, seed=3, safety_filter="rcc", filter_kwargs={"redundancy": "scaling"}
+    )
     assert sum(safe["violations"].values()) == 0
     assert a["mean_filter_p"] is None and 0.0 < safe["mean_filter_p"] < 1.0  # the filter scaled some steps
     for r in (a, safe):
