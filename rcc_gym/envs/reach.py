@@ -139,7 +139,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
 
     Args:
         robot: the arm (:mod:`rcc_gym.robots.specs`).
-        render_mode: ``None``, ``"rgb_array"`` or ``"human"``.
+        render_mode: ``None``, ``"rgb_array"`` or ``"human"`` (MuJoCo's passive viewer, one frame per
+            step, paced at ``metadata["render_fps"]``).
         width, height: size of rendered frames [px].
         task: the task's settings, keyword arguments of
             :class:`~rcc_gym.envs.arm_batch.ArmBatch` (their defaults are
@@ -239,6 +240,8 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             target = b.forward_one(target_configuration)
         b.set_rows(np.zeros(1, dtype=int), q, target, target_configuration)
         self._show_target()
+        if self.render_mode == "human":
+            self.render()
         return self._observation(), self._info(np.zeros(len(COST_KINDS)))
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict]:
@@ -265,11 +268,11 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode is None:
             gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'human'")
             return None
-        if self.render_mode == "human":
+        if self.render_mode == "human":  # one frame per call, paced at render_fps
             if self._viewer is None:
-                from mujoco import viewer
+                from rcc_gym.teleop.viewer import PacedViewer
 
-                self._viewer = viewer.launch_passive(self.model, self.data)
+                self._viewer = PacedViewer(self.model, self.data, self.metadata["render_fps"])
             self._viewer.sync()
             return None
         if self._renderer is None:
