@@ -140,24 +140,17 @@ def add_ghost(
 ) -> int:
     """Replace the geoms of ``scene`` with the arm of ``data``, translucent (:data:`GHOST_RGBA`); how many.
 
-    The target marker and the static geoms (floor, wall) are left out: the
-    viewer already draws them.
+    The static geoms (floor, wall) are left out and the target marker is
+    fully transparent: the viewer already draws them.
     """
     scene.ngeom = 0
     mujoco.mjv_addGeoms(model, data, opt, perturb, mujoco.mjtCatBit.mjCAT_DYNAMIC, scene)
     target = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "target")
-    kept = 0
     for i in range(scene.ngeom):
         geom = scene.geoms[i]
-        if geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid == target:
-            continue
-        if kept != i:
-            mujoco.mjv_initGeom(scene.geoms[kept], geom.type, geom.size, geom.pos, geom.mat.ravel(), GHOST_RGBA)
-        else:
-            geom.rgba[:] = GHOST_RGBA
-        kept += 1
-    scene.ngeom = kept
-    return kept
+        marker = geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid == target
+        geom.rgba[:] = 0.0 if marker else GHOST_RGBA
+    return int(scene.ngeom)
 
 
 def overview_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: mujoco.MjvCamera) -> None:
