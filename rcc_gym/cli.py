@@ -1,9 +1,13 @@
 """The ``rcc-gym`` command: demo, evaluation of violation counts, plots.
 
 rcc-gym demo [--env ID] [--out DIR] [--video]
-rcc-gym eval --env ID[,ID...] --filter NAME[,...] --agent NAME[,...] --episodes N --seed S --out FILE.json
+rcc-gym eval --env ID[,ID...] --filter NAME[,...] --agent NAME[,...] --episodes N --seed S --out FILE.json [--video DIR]
+rcc-gym teleop [--env ID] [--filter NAME] [--record FILE.npz] [--script]
 rcc-gym plot FILE.npz [--out FILE.png]
+rcc-gym figures [--out DIR]
 rcc-gym core-3r
+
+``rcc-gym COMMAND --help`` describes every option, its default and its choices.
 """
 
 from __future__ import annotations
@@ -36,7 +40,7 @@ def _table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> 
         return
     table = Table(title=title)
     for h in header:
-        table.add_column(h, justify="right" if h not in ("env", "filter", "agent", "run") else "left")
+        table.add_column(h, justify="right" if h not in ("env", "filter", "agent", "run", "arm") else "left")
     for row in rows:
         table.add_row(*(str(c) for c in row))
     Console().print(table)
@@ -53,13 +57,15 @@ def _demo(args: argparse.Namespace) -> int:
 
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
-    records, rows = {}, []
+    records, rows, videos = {}, [], []
     for name in ("rcc", "none"):
         env = gym.make(
             args.env, safety_filter=name, max_episode_steps=args.steps, render_mode="rgb_array" if args.video else None
         )
-        frames: list | None = [] if args.video and name == "rcc" else None
-        rec = run_episode(env, PaperOperator(env), frames=frames)
+        if args.video:
+            env = _record_video(env, out / "videos", f"demo_{name}")
+            videos.append(out / "videos" / f"demo_{name}-episode-0.mp4")
+        rec = run_episode(env, PaperOperator(env))
         env.close()
         rec.save(out / f"demo_{name}.npz")
         records[f"safety_filter={name!r}"] = rec
@@ -67,8 +73,6 @@ def _demo(args: argparse.Namespace) -> int:
         min_d = float(np.nanmin(rec.distance)) if np.isfinite(rec.distance).any() else None
         err = float(np.linalg.norm(rec.ee[-1] - rec.target[-1]))
         rows.append([name, len(rec.v), *counts, "-" if min_d is None else f"{min_d * 100:.2f} cm", f"{err:.3f}"])
-        if frames:
-            _write_video(frames, out / "demo.mp4", fps=int(round(1 / rec.dt)))
     _table(
         f"{args.env}, the paper's operator: steps breaking each limit, with the default filter and without",
         ["filter", "steps", "position", "velocity", "accel.", "collision", "min wall dist", "final error [m]"],
@@ -78,16 +82,19 @@ def _demo(args: argparse.Namespace) -> int:
     robot = {"RCC-7R-Wall-v0": "7r_wall"}.get(args.env, "")
     envelope = PAPER_FILTER_OPTIONS.get(robot, {}).get("envelope")
     figure = plot_episode(records, out / "demo.png", DEMO_JOINTS.get(n), envelope, title=args.env)
-    print(f"figure: {figure}" + (f"\nvideo: {out / 'demo.mp4'}" if args.video else ""))
+    print(f"figure: {figure}" + "".join(f"\nvideo: {v}" for v in videos))
     return 0
 
 
-def _write_video(frames: list, path: Path, fps: int) -> None:
-    import imageio.v2 as imageio
+def _record_video(env: Any, folder: Path, prefix: str) -> Any:
+    """``env`` (rendering ``rgb_array``) in Gymnasium's ``RecordVideo``: episode K to ``folder/prefix-episode-K.mp4``.
 
-    with imageio.get_writer(path, fps=fps, codec="libx264", quality=7, macro_block_size=8) as writer:
-        for frame in frames[::2]:
-            writer.append_data(frame)
+    It writes at the env's ``metadata["render_fps"]`` (100: real time) through moviepy (the ``viz`` extra).
+    """
+    from gymnasium.wrappers import RecordVideo
+
+    folder.mkdir(parents=True, exist_ok=True)
+    return RecordVideo(env, str(folder), episode_trigger=lambda episode: True, name_prefix=prefix)
 
 
 def _split(value: str) -> list[str]:
@@ -107,9 +114,12 @@ def _eval(args: argparse.Namespace) -> int:
         def track(seq: Sequence, description: str = "") -> Sequence:  # type: ignore[misc]
             return seq
 
+    kwargs = {"action_type": args.action_type} if args.action_type else {}
     for env_id, filt, agent in track(combos, description="evaluating"):
-        kwargs = {"action_type": args.action_type} if args.action_type else {}
         results.append(evaluate(env_id, filt, agent, args.episodes, args.seed, **kwargs))
+    if args.video:
+        for env_id, filt, agent in combos:
+            print(f"video: {_eval_video(Path(args.video), env_id, filt, agent, args.seed, kwargs)}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results, indent=2))
@@ -151,14 +161,72 @@ def _eval(args: argparse.Namespace) -> int:
     return 0
 
 
+def _eval_video(folder: Path, env_id: str, filt: str, agent: str, seed: int, kwargs: dict[str, Any]) -> Path:
+    """The first episode of an ``eval`` row again, recorded by ``RecordVideo``; the video's path."""
+    import gymnasium as gym
+
+    from rcc_gym.agents import make_agent, training_env_options
+    from rcc_gym.evaluation import run_episode
+
+    if agent.endswith(".zip") and Path(agent).is_file():  # as evaluate() builds a policy's env
+        kwargs = training_env_options(agent, filt) | kwargs
+    prefix = "_".join([env_id, filt, Path(agent).stem])
+    env = _record_video(gym.make(env_id, safety_filter=filt, render_mode="rgb_array", **kwargs), folder, prefix)
+    try:
+        run_episode(env, make_agent(agent, env, seed=seed), seed=seed)
+    finally:
+        env.close()
+    return folder / f"{prefix}-episode-0.mp4"
+
+
 def _plot(args: argparse.Namespace) -> int:
     from rcc_gym.evaluation import EpisodeRecord
     from rcc_gym.paper.figures import plot_episode
+    from rcc_gym.teleop.record import load_shadow
 
     rec = EpisodeRecord.load(args.file)
     out = args.out or str(Path(args.file).with_suffix(".png"))
-    print(plot_episode({Path(args.file).stem: rec}, out, DEMO_JOINTS.get(rec.q.shape[1])))
+    shadow = load_shadow(args.file)  # a teleoperated run: the driven arm and its raw shadow side by side
+    records = {Path(args.file).stem: rec} if shadow is None else {"driven arm": rec, "raw shadow arm": shadow}
+    print(plot_episode(records, out, DEMO_JOINTS.get(rec.q.shape[1])))
     return 0
+
+
+def _teleop(args: argparse.Namespace) -> int:
+    if args.script:
+        return _teleop_script(args)
+    from rcc_gym.teleop.viewer import teleop
+
+    state = teleop(args.env, args.filter, record=args.record, step=args.step, ghost=not args.no_ghost, gain=args.gain)
+    _teleop_table(args, state)
+    return 0
+
+
+def _teleop_script(args: argparse.Namespace) -> int:
+    from rcc_gym.teleop import ScriptedSource, TeleopLoop
+    from rcc_gym.teleop.scripts import person
+
+    loop = TeleopLoop(args.env, args.filter, gain=args.gain, record=args.record is not None)
+    try:
+        state = loop.run(ScriptedSource(person(args.env, loop.target, loop.dt)))
+        if args.record is not None:
+            print(f"recorded {loop.ticks} ticks: {loop.save(args.record)}")
+    finally:
+        loop.close()
+    _teleop_table(args, state)
+    return 0
+
+
+def _teleop_table(args: argparse.Namespace, state: Any) -> None:
+    rows = [
+        [arm, *(counts[k] for k in COST_KINDS), "-" if np.isnan(d) else f"{d * 1e3:.1f}"]
+        for arm, counts, d in (
+            (f"driven ({args.filter})", state.counts, state.closest),
+            ("raw shadow", state.shadow_counts, state.shadow_closest),
+        )
+    ]
+    title = f"{args.env}, {state.tick} control periods: periods breaking each limit"
+    _table(title, ["arm", *COST_KINDS, "closest to the wall [mm]"], rows)
 
 
 def _figures(args: argparse.Namespace) -> int:
@@ -192,38 +260,95 @@ def _core_3r(args: argparse.Namespace) -> int:
     return 0
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``rcc-gym`` console script."""
+def build_parser() -> argparse.ArgumentParser:
+    """The ``rcc-gym`` parser; choices come from the package's registries (env ids, filters, operators)."""
+    import inspect
+
+    from rcc_gym.agents import ProportionalOperator, operators
+    from rcc_gym.env_ids import ENV_IDS
+    from rcc_gym.envs.registration import FILTER_NAMES
+    from rcc_gym.teleop.events import KeySource
+    from rcc_gym.teleop.loop import TELEOP_ENV_IDS
+
+    agents = ", ".join(operators())
     parser = argparse.ArgumentParser(prog="rcc-gym", description="Constraint-compliant control for gymnasium arms.")
-    sub = parser.add_subparsers(dest="command", required=True)
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
     demo = sub.add_parser("demo", help="the paper's scenario with and without the filter")
-    demo.add_argument("--env", default="RCC-7R-Wall-v0")
-    demo.add_argument("--out", default="runs/demo")
-    demo.add_argument("--steps", type=int, default=300)
-    demo.add_argument("--video", action="store_true", help="also write an MP4 of the filtered run")
-    demo.set_defaults(func=_demo)
-    ev = sub.add_parser("eval", help="violation counts of filters under operators")
-    ev.add_argument("--env", required=True)
-    ev.add_argument("--filter", required=True)
-    ev.add_argument(
-        "--agent",
-        required=True,
-        help="paper, reckless, random, bangbang, limit_seeker, proportional, or a stable-baselines3 .zip",
+    demo.add_argument("--env", default="RCC-7R-Wall-v0", choices=TELEOP_ENV_IDS, help="env id (default %(default)s)")
+    demo.add_argument("--out", default="runs/demo", help="output directory (default %(default)s)")
+    demo.add_argument("--steps", type=int, default=300, help="control periods of each run (default %(default)s)")
+    demo.add_argument(
+        "--video",
+        action="store_true",
+        help="also record both runs with gymnasium's RecordVideo, to OUT/videos/demo_FILTER-episode-0.mp4",
     )
-    ev.add_argument("--episodes", type=int, default=10)
-    ev.add_argument("--seed", type=int, default=0)
-    ev.add_argument("--action-type", default=None, choices=list(ACTION_TYPES))
-    ev.add_argument("--out", default="runs/eval.json")
+    demo.set_defaults(func=_demo)
+
+    ev = sub.add_parser("eval", help="violation counts of filters under operators")
+    ev.add_argument("--env", required=True, help=f"env ids, comma-separated, of {', '.join(ENV_IDS)}")
+    ev.add_argument("--filter", required=True, help=f"filter names, comma-separated, of {', '.join(FILTER_NAMES)}")
+    ev.add_argument(
+        "--agent", required=True, help=f"agents, comma-separated: {agents}, or a stable-baselines3 .zip path"
+    )
+    ev.add_argument("--episodes", type=int, default=10, help="seeded episodes per row (default %(default)s)")
+    ev.add_argument(
+        "--seed", type=int, default=0, help="episode i is seeded SEED + i, its operator too (default %(default)s)"
+    )
+    ev.add_argument(
+        "--action-type",
+        default=None,
+        choices=list(ACTION_TYPES),
+        help="the envs' action type (default: the env's, or the policy's training one)",
+    )
+    ev.add_argument("--out", default="runs/eval.json", help="JSON results, a CSV beside it (default %(default)s)")
+    ev.add_argument(
+        "--video",
+        default=None,
+        metavar="DIR",
+        help="also record each row's first episode with gymnasium's RecordVideo into DIR (default: none)",
+    )
     ev.set_defaults(func=_eval)
-    plot = sub.add_parser("plot", help="plot a recorded run (.npz from demo)")
-    plot.add_argument("file")
-    plot.add_argument("--out", default=None)
+
+    gain = inspect.signature(ProportionalOperator).parameters["gain"].default
+    step = inspect.signature(KeySource).parameters["step"].default
+    tele = sub.add_parser("teleop", help="drive an arm yourself in MuJoCo's viewer, through the filter")
+    tele.add_argument("--env", default="RCC-7R-Wall-v0", choices=TELEOP_ENV_IDS, help="env id (default %(default)s)")
+    tele.add_argument(
+        "--filter", default="rcc", choices=FILTER_NAMES, help="filter of the driven arm (default %(default)s)"
+    )
+    tele.add_argument(
+        "--record", default=None, metavar="FILE", help="save the run as .npz for rcc-gym plot (default: not saved)"
+    )
+    tele.add_argument("--step", type=float, default=step, help="target move per key press [m] (default %(default)s)")
+    tele.add_argument(
+        "--gain", type=float, default=gain, help="the proportional operator's gain [1/s] (default %(default)s)"
+    )
+    tele.add_argument("--no-ghost", action="store_true", help="do not draw the raw shadow arm")
+    tele.add_argument(
+        "--script",
+        action="store_true",
+        help="no window: a scripted person drags the target through the wall and past the joint ranges",
+    )
+    tele.set_defaults(func=_teleop)
+
+    plot = sub.add_parser("plot", help="plot a recorded run (.npz from demo or teleop)")
+    plot.add_argument("file", help="the .npz of rcc-gym demo (runs/demo/demo_rcc.npz) or of teleop --record")
+    plot.add_argument("--out", default=None, help="PNG to write (default: FILE with .png)")
     plot.set_defaults(func=_plot)
+
     figs = sub.add_parser("figures", help="regenerate the paper's Fig. 8, 10 and 11")
-    figs.add_argument("--out", default="docs/figures")
+    figs.add_argument("--out", default="docs/figures", help="output directory (default %(default)s)")
     figs.set_defaults(func=_figures)
+
     core = sub.add_parser("core-3r", help="the paper's 3R simulation at the level of the control law")
     core.set_defaults(func=_core_3r)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of the ``rcc-gym`` console script."""
+    parser = build_parser()
     args = parser.parse_args(argv)
     try:
         return int(args.func(args))

@@ -101,6 +101,8 @@ class TeleopState:
         fallback: the last command was the filter's maximal deceleration fallback.
         wall_distance: smallest link/wall distance of the driven arm [m] (NaN without a wall).
         shadow_wall_distance: the same for the raw shadow arm.
+        closest: the driven arm's smallest wall distance so far [m] (NaN without a wall).
+        shadow_closest: the same for the raw shadow arm.
     """
 
     tick: int
@@ -115,6 +117,8 @@ class TeleopState:
     fallback: bool
     wall_distance: float
     shadow_wall_distance: float
+    closest: float
+    shadow_closest: float
 
     @property
     def violations(self) -> int:
@@ -144,8 +148,8 @@ class TeleopState:
             ("  raw shadow arm", counts(self.shadow_counts)),
             ("scaling p", "-" if np.isnan(self.p) else f"{self.p:.3f}"),
             ("braking joints", str(self.braking) + (" (fallback)" if self.fallback else "")),
-            ("wall distance", mm(self.wall_distance)),
-            ("  raw shadow arm", mm(self.shadow_wall_distance)),
+            ("wall distance (closest)", f"{mm(self.wall_distance)} ({mm(self.closest)})"),
+            ("  raw shadow arm", f"{mm(self.shadow_wall_distance)} ({mm(self.shadow_closest)})"),
             ("distance to target", f"{self.error * 1e3:.0f} mm"),
         ]
         return "\n".join(r[0] for r in rows), "\n".join(r[1] for r in rows)
@@ -163,7 +167,7 @@ class TeleopLoop:
         safety_filter: a filter name of :data:`~rcc_gym.envs.registration.FILTER_NAMES` (``"none"``: the raw arm).
         start: the start configuration [rad] (both arms at rest, the target at its end
             effector); default :data:`START` of the arm.
-        gain: the operator's proportional gain [1/s].
+        gain: the operator's proportional gain [1/s] (default: :class:`~rcc_gym.agents.ProportionalOperator`'s).
         filter_kwargs: options of the filter (over the env's defaults).
         record: keep every tick for :meth:`save`.
     """
@@ -174,7 +178,7 @@ class TeleopLoop:
         safety_filter: str = "rcc",
         *,
         start: np.ndarray | None = None,
-        gain: float = 5.0,
+        gain: float | None = None,
         filter_kwargs: dict[str, Any] | None = None,
         record: bool = False,
     ) -> None:
@@ -186,7 +190,7 @@ class TeleopLoop:
         self.shadow_env: gym.Env = make_env(robot, safety_filter=None)
         self.arm: ArmReachEnv = self.env.unwrapped  # type: ignore[assignment]
         self.shadow: ArmReachEnv = self.shadow_env.unwrapped  # type: ignore[assignment]
-        self.operator = ProportionalOperator(self.env, gain=gain)
+        self.operator = ProportionalOperator(self.env) if gain is None else ProportionalOperator(self.env, gain=gain)
         self.dt = self.arm.dt
         self.axes = self.arm.kinematics.task_axes
         q0 = START[robot] if start is None else start
@@ -199,6 +203,7 @@ class TeleopLoop:
         self.ticks = 0
         self.counts = np.zeros(len(COST_KINDS), dtype=np.int64)
         self.shadow_counts = np.zeros(len(COST_KINDS), dtype=np.int64)
+        self.closest = np.full(2, np.nan)  # smallest wall distance so far [m]: driven, shadow
         self.quit = False
         self.last = self.state()
         """The state after the last tick."""
@@ -245,6 +250,8 @@ class TeleopLoop:
             _, reward, _, _, info = step(action)
             infos.append((arm, info, action, v_prev, float(reward)))
         (_, info, action, _, _), (_, shadow_info, _, _, _) = infos
+        for i, arm_info in enumerate((info, shadow_info)):
+            self.closest[i] = np.fmin(self.closest[i], arm_info.get("min_obstacle_distance", np.nan))
         self.counts += np.rint(step_costs(info)).astype(np.int64)
         self.shadow_counts += np.rint(step_costs(shadow_info)).astype(np.int64)
         self.ticks += 1
@@ -270,6 +277,8 @@ class TeleopLoop:
             fallback=bool(info.get("filter_fallback", False)) if on else False,
             wall_distance=float(info.get("min_obstacle_distance", np.nan)),
             shadow_wall_distance=float(shadow_info.get("min_obstacle_distance", np.nan)),
+            closest=float(self.closest[0]),
+            shadow_closest=float(self.closest[1]),
         )
 
     # -- the loop -----------------------------------------------------------------------

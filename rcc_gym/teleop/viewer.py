@@ -175,7 +175,7 @@ def teleop(
     safety_filter: str = "rcc",
     *,
     record: str | Path | None = None,
-    step: float = 0.02,
+    step: float | None = None,
     ghost: bool = True,
     every: int = 2,
     handle: Any = None,
@@ -188,7 +188,7 @@ def teleop(
     Args:
         env_id, safety_filter: the arm and its filter (:class:`~rcc_gym.teleop.loop.TeleopLoop`).
         record: write the run to this ``.npz`` at the end (``rcc-gym plot`` draws it).
-        step: target displacement per key press [m].
+        step: target displacement per key press [m] (default: :class:`~rcc_gym.teleop.events.KeySource`'s).
         ghost: draw the raw shadow arm.
         every: a frame every ``every`` ticks (2: 50 frames/s at the 100 Hz control).
         handle: an open viewer handle (default: :func:`launch` on the driven arm's model and data).
@@ -198,7 +198,7 @@ def teleop(
     """
     loop = TeleopLoop(env_id, safety_filter, record=record is not None, **loop_kwargs)
     try:
-        keys = KeySource(step)
+        keys = KeySource() if step is None else KeySource(step)
         source = ViewerSource(loop.arm.data, target_mocap(loop.arm.model), keys)
         if handle is None:
             ui = {"show_left_ui": False, "show_right_ui": False}  # Tab / Shift-Tab show them
