@@ -16,6 +16,7 @@ import argparse
 import csv
 import json
 import sys
+import warnings
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
@@ -93,8 +94,9 @@ def _record_video(env: Any, folder: Path, prefix: str) -> Any:
     """
     from gymnasium.wrappers import RecordVideo
 
-    folder.mkdir(parents=True, exist_ok=True)
-    return RecordVideo(env, str(folder), episode_trigger=lambda episode: True, name_prefix=prefix)
+    with warnings.catch_warnings():  # several runs share the folder, each under its own prefix
+        warnings.filterwarnings("ignore", message=".*Overwriting existing videos")
+        return RecordVideo(env, str(folder), episode_trigger=lambda episode: True, name_prefix=prefix)
 
 
 def _split(value: str) -> list[str]:

@@ -81,3 +81,91 @@ def test_eval_proportional_operator_reaches_and_bad_agents_are_usage_errors(tmp_
         with pytest.raises(SystemExit) as exc:
             main([*args, *bad, "--out", str(out)])
         assert exc.value.code == 2
+
+
+def _parsers():
+    """Every parser of rcc-gym (the top one and each command's) and python -m train's."""
+    import argparse
+
+    from rcc_gym.cli import build_parser
+    from rcc_gym.train.cli import build_parser as train_parser
+
+    top = build_parser()
+    (commands,) = [a for a in top._actions if isinstance(a, argparse._SubParsersAction)]
+    return top, commands, {"rcc-gym": top, **commands.choices, "python -m train": train_parser()}
+
+
+def test_every_option_of_every_command_explains_itself():
+    import argparse
+
+    top, commands, parsers = _parsers()
+    assert {c.dest for c in commands._choices_actions} == set(commands.choices) - {"rcc-gym"}
+    assert all(c.help for c in commands._choices_actions)  # each command has a line in rcc-gym --help
+    checked = 0
+    for name, parser in parsers.items():
+        text = parser.format_help()
+        for action in parser._actions:
+            if isinstance(action, argparse._HelpAction | argparse._SubParsersAction):
+                continue
+            label = f"{name} {action.option_strings or action.dest}"
+            assert action.help and action.help.strip(), f"{label} has no help"
+            if action.default not in (None, False, [], argparse.SUPPRESS) and not action.required:
+                assert "%(default)s" in action.help, f"{label}: its default {action.default!r} is not in its help"
+            for choice in action.choices or ():
+                assert str(choice) in text, f"{label}: choice {choice!r} missing from --help"
+            checked += 1
+    assert checked >= 30
+
+
+def test_choices_come_from_the_registries():
+    from rcc_gym.agents import operators
+    from rcc_gym.env_ids import ENV_IDS
+    from rcc_gym.envs.registration import FILTER_NAMES
+    from rcc_gym.teleop.loop import TELEOP_ENV_IDS
+
+    _, _, parsers = _parsers()
+    options = {name: {a.dest: a for a in p._actions} for name, p in parsers.items()}
+    assert tuple(options["teleop"]["env"].choices) == TELEOP_ENV_IDS
+    assert tuple(options["teleop"]["filter"].choices) == FILTER_NAMES
+    assert tuple(options["python -m train"]["safety_filter"].choices) == FILTER_NAMES
+    for names, dest in ((ENV_IDS, "env"), (FILTER_NAMES, "filter"), (tuple(operators()), "agent")):
+        assert all(n in options["eval"][dest].help for n in names)
+
+
+def test_teleop_script_records_and_plot_draws_the_driven_and_the_raw_arm(tmp_path, capsys):
+    record = tmp_path / "teleop.npz"
+    assert main(["teleop", "--script", "--env", "RCC-3R-Reach-v0", "--record", str(record)]) == 0
+    table = capsys.readouterr().out
+    assert "driven (rcc)" in table and "raw shadow" in table
+    assert main(["plot", str(record), "--out", str(tmp_path / "teleop.png")]) == 0
+    assert (tmp_path / "teleop.png").stat().st_size > 10_000
+
+
+def _ffmpeg_frames(path):
+    import imageio_ffmpeg
+
+    reader = imageio_ffmpeg.read_frames(str(path))
+    next(reader)  # the metadata
+    yield from reader
+
+
+def test_demo_and_eval_videos_come_from_gymnasiums_record_video(tmp_path, monkeypatch):
+    import pytest
+
+    import rcc_gym.cli as cli
+
+    pytest.importorskip("moviepy")  # RecordVideo's writer, in the [viz] extra
+    assert main(["demo", "--env", "RCC-3R-Reach-v0", "--steps", "5", "--out", str(tmp_path), "--video"]) == 0
+    for name in ("rcc", "none"):
+        video = tmp_path / "videos" / f"demo_{name}-episode-0.mp4"
+        assert len(list(_ffmpeg_frames(video))) == 6  # the reset frame and one per step
+    # eval's video: the row's first episode again (small frames and a short episode keep CPU rendering quick).
+    small = {"max_episode_steps": 8, "width": 64, "height": 64}
+    video = cli._eval_video(tmp_path / "eval_videos", "RCC-3R-Reach-v0", "rcc", "random", 0, small)
+    assert video.name == "RCC-3R-Reach-v0_rcc_random-episode-0.mp4"
+    assert len(list(_ffmpeg_frames(video))) >= 8  # the whole episode (moviepy may drop the last frame)
+    calls = []
+    monkeypatch.setattr(cli, "_eval_video", lambda *a: calls.append(a) or tmp_path / "v.mp4")
+    args = ["eval", "--env", "RCC-3R-Reach-v0", "--filter", "rcc,none", "--agent", "random", "--episodes", "1"]
+    assert main([*args, "--out", str(tmp_path / "e.json"), "--video", str(tmp_path / "v")]) == 0
+    assert [c[1:5] for c in calls] == [("RCC-3R-Reach-v0", f, "random", 0) for f in ("rcc", "none")]

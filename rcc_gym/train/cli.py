@@ -47,25 +47,60 @@ EVAL_SEED_OFFSET = 1_000_000
 def build_parser() -> argparse.ArgumentParser:
     """The command-line interface of ``python -m train``."""
     p = argparse.ArgumentParser(prog="python -m train", description=__doc__.split("\n")[0])
-    p.add_argument("--algo", required=True, choices=ALGOS)
-    p.add_argument("--env", required=True, choices=ENV_IDS, help="env id")
-    p.add_argument("--safety-filter", default="rcc", choices=FILTER_NAMES, help="filter around the arm (default rcc)")
-    p.add_argument("--action-type", default="operational", choices=ACTION_TYPES)
-    p.add_argument("--timesteps", type=int, default=None, help="training budget (default: n_timesteps of the block)")
-    p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--out", required=True, type=Path, help="output directory")
-    p.add_argument("--n-envs", type=int, default=None, help="training envs (default: n_envs of the block)")
+    p.add_argument("--algo", required=True, choices=ALGOS, help="stable-baselines3 algorithm")
+    p.add_argument("--env", required=True, choices=ENV_IDS, help="env id to train on")
+    p.add_argument(
+        "--safety-filter", default="rcc", choices=FILTER_NAMES, help="filter around the arm (default %(default)s)"
+    )
+    p.add_argument(
+        "--action-type", default="operational", choices=ACTION_TYPES, help="the env's action type (default %(default)s)"
+    )
+    p.add_argument(
+        "--timesteps",
+        type=int,
+        default=None,
+        help="training budget [env steps] (default: n_timesteps of the algo/env block of the hyperparameters)",
+    )
+    p.add_argument(
+        "--seed", type=int, default=0, help="seeds the model and the training envs (SEED + rank) (default %(default)s)"
+    )
+    p.add_argument(
+        "--out",
+        required=True,
+        type=Path,
+        help="output directory: config.yml, tb/, checkpoints/, evaluations.jsonl, model.zip, metrics.json",
+    )
+    p.add_argument("--n-envs", type=int, default=None, help="parallel training envs (default: n_envs of the block)")
     p.add_argument("--eval-freq", type=int, default=None, help="evaluation period [timesteps] (default timesteps/10)")
-    p.add_argument("--eval-episodes", type=int, default=10, help="episodes per periodic evaluation")
-    p.add_argument("--final-eval-episodes", type=int, default=50, help="episodes of the final evaluation")
-    p.add_argument("--checkpoint-freq", type=int, default=None, help="checkpoint period [timesteps] (default /4)")
-    p.add_argument("--hyperparams", nargs="*", default=[], metavar="KEY=VALUE", help="override hyperparameters")
-    p.add_argument("--hyperparams-file", type=Path, default=None, help="YAML file (default: the shipped one)")
-    p.add_argument("--device", default="auto", help="torch device (default auto)")
-    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default 1)")
+    p.add_argument(
+        "--eval-episodes", type=int, default=10, help="episodes per periodic evaluation (default %(default)s)"
+    )
+    p.add_argument(
+        "--final-eval-episodes", type=int, default=50, help="episodes of the final evaluation (default %(default)s)"
+    )
+    p.add_argument(
+        "--checkpoint-freq", type=int, default=None, help="checkpoint period [timesteps] (default: timesteps/4)"
+    )
+    p.add_argument(
+        "--hyperparams",
+        nargs="*",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override hyperparameters of the block (default: none)",
+    )
+    p.add_argument(
+        "--hyperparams-file",
+        type=Path,
+        default=None,
+        help="YAML of hyperparameter blocks per algo and env (default: rcc_gym/train/hyperparams.yml)",
+    )
+    p.add_argument("--device", default="auto", help="torch device (default %(default)s)")
+    p.add_argument("--threads", type=int, default=1, help="torch CPU threads (default %(default)s)")
     p.add_argument("--no-progress-bar", action="store_true", help="hide the tqdm/rich progress bar")
     p.add_argument("--overwrite", action="store_true", help="replace the run that --out already holds")
-    p.add_argument("--verbose", type=int, default=0, choices=(0, 1, 2))
+    p.add_argument(
+        "--verbose", type=int, default=0, choices=(0, 1, 2), help="stable-baselines3 verbosity (default %(default)s)"
+    )
     return p
 
 
