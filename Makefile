@@ -13,7 +13,7 @@
 VENV := .venv
 PY := $(VENV)/bin/python
 
-.PHONY: demo test test-deep lint bench clean
+.PHONY: demo test test-deep lint bench teleop-figure clean
 
 $(VENV)/.installed: pyproject.toml constraints.txt
 	python3 -m venv $(VENV)
@@ -38,6 +38,10 @@ lint: $(VENV)/.installed
 bench: $(VENV)/.installed
 	$(PY) -m benchmarks.speed --out runs/bench.json
 	$(PY) -m benchmarks.wall_stop_tests --out runs/wall_stop_tests.json
+
+# The GIF of docs/teleop.md: the scripted person of rcc_gym/teleop/scripts.py, rendered offscreen.
+teleop-figure: $(VENV)/.installed
+	MUJOCO_GL=egl $(PY) -m rcc_gym.teleop.figure --out docs/figures/teleop.gif
 
 clean:
 	rm -rf $(VENV) runs .pytest_cache

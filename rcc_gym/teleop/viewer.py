@@ -31,7 +31,7 @@ from rcc_gym.envs.reach import target_mocap
 from rcc_gym.teleop.events import Event, KeySource, SetTarget
 from rcc_gym.teleop.loop import TeleopLoop, TeleopState, realtime_clock
 
-GHOST_RGBA = (0.85, 0.25, 0.2, 0.3)
+GHOST_RGBA = (0.9, 0.2, 0.15, 0.45)
 """Colour of the raw shadow arm's ghost (RGBA)."""
 
 DRAG_TOLERANCE = 1e-9
@@ -131,6 +131,7 @@ class ViewerDisplay:
         scene = self.handle.user_scn
         if self.ghost and scene is not None:
             with self.handle.lock():
+                scene.ngeom = 0
                 add_ghost(loop.shadow.model, loop.shadow.data, self.handle.opt, self._perturb, scene)
         self.handle.sync()
 
@@ -138,19 +139,19 @@ class ViewerDisplay:
 def add_ghost(
     model: mujoco.MjModel, data: mujoco.MjData, opt: mujoco.MjvOption, perturb: mujoco.MjvPerturb, scene: Any
 ) -> int:
-    """Replace the geoms of ``scene`` with the arm of ``data``, translucent (:data:`GHOST_RGBA`); how many.
+    """Append the arm of ``data`` to ``scene``, translucent (:data:`GHOST_RGBA`); how many geoms were added.
 
     The static geoms (floor, wall) are left out and the target marker is
-    fully transparent: the viewer already draws them.
+    fully transparent: the scene already has them.
     """
-    scene.ngeom = 0
+    first = scene.ngeom
     mujoco.mjv_addGeoms(model, data, opt, perturb, mujoco.mjtCatBit.mjCAT_DYNAMIC, scene)
     target = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_GEOM, "target")
-    for i in range(scene.ngeom):
+    for i in range(first, scene.ngeom):
         geom = scene.geoms[i]
         marker = geom.objtype == mujoco.mjtObj.mjOBJ_GEOM and geom.objid == target
         geom.rgba[:] = 0.0 if marker else GHOST_RGBA
-    return int(scene.ngeom)
+    return int(scene.ngeom - first)
 
 
 def overview_camera(model: mujoco.MjModel, data: mujoco.MjData, camera: mujoco.MjvCamera) -> None:

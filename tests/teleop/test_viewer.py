@@ -113,10 +113,13 @@ def test_the_display_shows_the_state_and_the_raw_arm_as_a_ghost():
     assert shown.pop("target")[3] == 0.0
     np.testing.assert_allclose(list(shown.values()), [GHOST_RGBA] * 8, atol=1e-6)
     assert add_ghost(shadow.model, shadow.data, handle.opt, mujoco.MjvPerturb(), scene) == 9
+    assert scene.ngeom == 18  # appended
+    display.show(loop, loop.tick([]))
+    assert scene.ngeom == 9  # the display's ghost replaces the last one
     every = ViewerDisplay(handle, every=2)
-    every.show(loop, loop.tick([]))  # tick 2: drawn
     every.show(loop, loop.tick([]))  # tick 3: skipped
-    assert len(handle.syncs) == 2
+    every.show(loop, loop.tick([]))  # tick 4: drawn
+    assert len(handle.syncs) == 3
     loop.close()
 
 
