@@ -139,3 +139,19 @@ def test_the_realtime_clock_paces_the_loop_at_dt():
     # Each period ends no earlier than dt after the previous one (a lower bound: a loaded machine only adds).
     assert time.perf_counter() - start >= (ticks - 1) * loop.dt
     loop.close()
+
+
+def test_against_the_wall_the_arm_stays_until_reset():
+    # docs/teleop.md: once stopped by the wall, the filtered arm does not follow the target back; Home frees it.
+    loop = TeleopLoop("RCC-7R-Wall-v0")
+    start = tuple(loop.target)
+    there = drag([start, (0.3, 0.0, 0.45), (0.75, 0.0, 0.45)], 0.5, loop.dt) + hold(200)
+    back = drag([(0.75, 0.0, 0.45), (0.3, 0.0, 0.45), start], 0.5, loop.dt) + hold(300)
+    state = loop.run(ScriptedSource(there + back), max_ticks=len(there) + len(back))
+    assert state.violations == 0 and state.braking == loop.arm.n and state.error > 0.3
+    assert np.all(loop.arm.v == 0.0)
+    loop.tick([Reset()])
+    near = (start[0], start[1] + 0.1, start[2])
+    state = loop.run(ScriptedSource(drag([start, near], 0.5, loop.dt) + hold(200)), max_ticks=loop.ticks + 220)
+    assert state.error < 0.01 and state.braking == 0
+    loop.close()
