@@ -126,7 +126,7 @@ class ViewerDisplay:
         names, values = state.text(loop.dt)
         font, grid = mujoco.mjtFontScale.mjFONTSCALE_150, mujoco.mjtGridPos
         self.handle.set_texts(
-            [(font, grid.mjGRID_TOPLEFT, names, values), (font, grid.mjGRID_BOTTOMLEFT, HELP[0], HELP[1])]
+            [(font, grid.mjGRID_TOPRIGHT, names, values), (font, grid.mjGRID_BOTTOMLEFT, HELP[0], HELP[1])]
         )
         scene = self.handle.user_scn
         if self.ghost and scene is not None:
