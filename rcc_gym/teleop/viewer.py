@@ -21,6 +21,8 @@ from __future__ import annotations
 
 import contextlib
 import math
+import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -28,6 +30,7 @@ import mujoco
 import numpy as np
 
 from rcc_gym.envs.reach import target_mocap
+from rcc_gym.errors import InvalidConfigError
 from rcc_gym.teleop.events import Event, KeySource, SetTarget
 from rcc_gym.teleop.loop import TeleopLoop, TeleopState, realtime_clock
 
@@ -46,7 +49,15 @@ HELP = (
 
 
 def launch(model: mujoco.MjModel, data: mujoco.MjData, **kwargs: Any) -> Any:
-    """``mujoco.viewer.launch_passive(model, data, **kwargs)`` (needs a display)."""
+    """``mujoco.viewer.launch_passive(model, data, **kwargs)``.
+
+    Raises:
+        InvalidConfigError: on Linux, no display to open a window on (neither ``DISPLAY`` nor ``WAYLAND_DISPLAY``).
+    """
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise InvalidConfigError(
+            "the viewer needs a display (DISPLAY or WAYLAND_DISPLAY is unset); rcc-gym teleop --script runs without one"
+        )
     from mujoco import viewer
 
     return viewer.launch_passive(model, data, **kwargs)

@@ -8,6 +8,7 @@ has the handle's ``sync``, ``lock``, ``set_texts``, ``user_scn``, ``opt``,
 
 from __future__ import annotations
 
+import sys
 import threading
 import time
 
@@ -153,6 +154,7 @@ def test_human_render_syncs_every_frame_at_render_fps(monkeypatch):
         return handles[-1]
 
     monkeypatch.setattr(mujoco.viewer, "launch_passive", launch_passive)
+    monkeypatch.setenv("DISPLAY", ":0")  # the stand-in needs none; the check before launching does
     env = gym.make("RCC-3R-Reach-v0", render_mode="human")
     fps = env.metadata["render_fps"]
     assert fps == round(1.0 / env.unwrapped.dt) == 100
@@ -174,3 +176,17 @@ def test_human_render_syncs_every_frame_at_render_fps(monkeypatch):
     assert times[-1] - times[0] >= (steps - 1) / fps
     env.close()
     assert handle.closed
+
+
+def test_without_a_display_the_viewer_is_refused_with_the_packages_error(monkeypatch):
+    from rcc_gym.cli import main
+    from rcc_gym.errors import InvalidConfigError
+
+    monkeypatch.setattr(sys, "platform", "linux")
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    with pytest.raises(InvalidConfigError, match="--script"):
+        teleop("RCC-3R-Reach-v0", clock=None, max_ticks=1)
+    with pytest.raises(SystemExit) as exc:
+        main(["teleop", "--env", "RCC-3R-Reach-v0"])
+    assert exc.value.code == 2
