@@ -16,6 +16,7 @@ import argparse
 import csv
 import json
 import sys
+import time
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
@@ -210,7 +211,11 @@ def _teleop_script(args: argparse.Namespace) -> int:
 
     loop = TeleopLoop(args.env, args.filter, gain=args.gain, record=args.record is not None)
     try:
-        state = loop.run(ScriptedSource(person(args.env, loop.target, loop.dt)))
+        source = ScriptedSource(person(args.env, loop.target, loop.dt))
+        start = time.perf_counter()
+        state = loop.run(source)
+        seconds, ticks = time.perf_counter() - start, loop.ticks
+        print(f"{ticks} control periods in {seconds:.2f} s: {ticks * loop.dt / seconds:.0f}x real time, both arms")
         if args.record is not None:
             print(f"recorded {loop.ticks} ticks: {loop.save(args.record)}")
     finally:
