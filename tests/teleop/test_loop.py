@@ -149,7 +149,7 @@ def test_against_the_wall_the_arm_stays_until_reset():
     back = drag([(0.75, 0.0, 0.45), (0.3, 0.0, 0.45), start], 0.5, loop.dt) + hold(300)
     state = loop.run(ScriptedSource(there + back), max_ticks=len(there) + len(back))
     assert state.violations == 0 and state.braking == loop.arm.n and state.error > 0.3
-    assert np.all(loop.arm.v == 0.0)
+    assert np.all(np.abs(loop.arm.v) < 1e-6)  # at rest (the graded braking's cap leaves rounding, not motion)
     loop.tick([Reset()])
     near = (start[0], start[1] + 0.1, start[2])
     state = loop.run(ScriptedSource(drag([start, near], 0.5, loop.dt) + hold(200)), max_ticks=loop.ticks + 220)
