@@ -61,6 +61,16 @@ _MASK_KEYS = {
     key: f"_{key}"
     for key in ("distance", "is_success", "cost", "episode_cost", "min_obstacle_distance", *_COST_KEYS, *_TOTAL_KEYS)
 }
+
+
+def _mask_key(key: str) -> str:
+    """The ``_key`` mask's name of an info entry (made once per key)."""
+    mask = _MASK_KEYS.get(key)
+    if mask is None:
+        mask = _MASK_KEYS[key] = f"_{key}"
+    return mask
+
+
 _COLUMN_KEYS = ("distance", "cost", *_COST_KEYS, "episode_cost", *_TOTAL_KEYS)
 """The float info entries of a step, in the row order of :func:`_info_columns`."""
 
@@ -200,6 +210,7 @@ class ArmReachVectorEnv(VectorEnv):
         self._rng_seeds: list[int | None] = [None] * self.num_envs
         self._has_reset = False
         self._everyone = np.ones(self.num_envs, dtype=bool)
+        self._mask_keys: dict[tuple[str, ...], list[str]] = {}  # the extra info keys -> every mask key of a step
         self.timings = {"filter": 0.0, "kinematics": 0.0, "steps": 0}
 
     # -- the state: the batch's -----------------------------------------------------------
@@ -329,17 +340,15 @@ class ArmReachVectorEnv(VectorEnv):
             raise gym.error.ResetNeeded("Cannot call step() before reset()")
         b, big_n = self.batch, self.num_envs
         act = b.check_actions(actions, self.action_space.shape, "actions")
-        if self.autoreset_mode == AutoresetMode.NEXT_STEP:
-            resetting = self._autoreset.copy()
-        else:
-            if self.autoreset_mode == AutoresetMode.DISABLED and self._autoreset.any():
-                ended = np.flatnonzero(self._autoreset).tolist()
-                raise gym.error.ResetNeeded(
-                    f"envs {ended} ended; with autoreset_mode=DISABLED, reset them first: "
-                    "reset(options={'reset_mask': mask})"
-                )
-            resetting = np.zeros(big_n, dtype=bool)
-        any_reset = bool(resetting.any())
+        ended_before = bool(self._autoreset.any())
+        if self.autoreset_mode == AutoresetMode.DISABLED and ended_before:
+            ended = np.flatnonzero(self._autoreset).tolist()
+            raise gym.error.ResetNeeded(
+                f"envs {ended} ended; with autoreset_mode=DISABLED, reset them first: "
+                "reset(options={'reset_mask': mask})"
+            )
+        any_reset = ended_before and self.autoreset_mode == AutoresetMode.NEXT_STEP
+        resetting = self._autoreset.copy() if any_reset else None  # NEXT_STEP: these reset instead of stepping
         stepping = ~resetting if any_reset else self._everyone
 
         start = time.perf_counter()
@@ -354,19 +363,22 @@ class ArmReachVectorEnv(VectorEnv):
             self._elapsed[stepping] += 1
         else:
             self._elapsed += 1
-        truncated = np.zeros(big_n, dtype=bool)
-        if self.max_episode_steps is not None:
-            truncated = stepping & (self._elapsed >= self.max_episode_steps)
+        if self.max_episode_steps is None:
+            truncated = np.zeros(big_n, dtype=bool)
+        else:
+            truncated = self._elapsed >= self.max_episode_steps
+            if any_reset:
+                truncated &= stepping
         extra = filter_info
         if b.num_pairs:
             extra = {"min_obstacle_distance": b.batch_kinematics.distance.min(axis=-1)} | filter_info
         done = terminated | truncated
 
-        if any_reset:  # NEXT_STEP: these envs reset instead of stepping
+        if any_reset:
             self._reset_envs(np.flatnonzero(resetting), [None] * int(resetting.sum()), {})
             distance = b.distances()
         everyone = self._everyone
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and done.any():
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and bool(done.any()):
             final_obs = b.observations()
             final_info = self._infos(done, costs, distance, extra)
             ended = np.flatnonzero(done)
@@ -406,16 +418,30 @@ class ArmReachVectorEnv(VectorEnv):
         that was reset. ``extra`` (filter and obstacle entries of a step)
         belongs to the envs in ``extra_envs``.
         """
-        infos: dict[str, Any] = {}
         big_n = self.num_envs
         everyone = self._everyone
+        columns = np.empty((len(_COLUMN_KEYS), big_n))
+        _info_columns(distance, costs, self.batch.totals, columns)
+        success = distance < self.batch.success_radius
+        if envs is everyone and (extra_envs is None or extra_envs is everyone):  # every env reports every key
+            infos: dict[str, Any] = dict(zip(_COLUMN_KEYS, columns, strict=True))
+            infos["is_success"] = success
+            if extra:  # fresh arrays of this step (the filter's and the obstacle distance)
+                infos.update(extra)
+            keys = tuple(extra) if extra else ()
+            masks = self._mask_keys.get(keys)
+            if masks is None:
+                masks = self._mask_keys[keys] = [_mask_key(key) for key in infos]
+            infos.update(dict.fromkeys(masks, everyone.copy()))  # one shared mask
+            return infos
+        infos = {}
 
         def put(entries: Any, where: np.ndarray) -> None:
             if where is everyone or where.all():  # the common case: every env reports, one shared mask
                 mask = everyone.copy()
                 for key, values in entries:
                     infos[key] = values
-                    infos[_MASK_KEYS.get(key) or f"_{key}"] = mask
+                    infos[_mask_key(key)] = mask
                 return
             if not where.any():
                 return  # no env reports these keys (e.g. every env was reset)
@@ -424,12 +450,10 @@ class ArmReachVectorEnv(VectorEnv):
                 arr = np.zeros(big_n, dtype=values.dtype)
                 arr[where] = values[where]
                 infos[key] = arr
-                infos[_MASK_KEYS.get(key) or f"_{key}"] = mask
+                infos[_mask_key(key)] = mask
 
-        columns = np.empty((len(_COLUMN_KEYS), big_n))
-        _info_columns(distance, costs, self.batch.totals, columns)
         entries: list[tuple[str, np.ndarray]] = list(zip(_COLUMN_KEYS, columns, strict=True))
-        entries.insert(1, ("is_success", distance < self.batch.success_radius))
+        entries.insert(1, ("is_success", success))
         put(entries, envs)
         if extra:  # fresh arrays of this step (the filter's and the obstacle distance)
             put(extra.items(), envs if extra_envs is None else extra_envs)
