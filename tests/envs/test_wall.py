@@ -9,6 +9,7 @@ import pytest
 import rcc_gym  # noqa: F401
 from rcc_gym.agents import make_agent
 from rcc_gym.control import braking_displacement
+from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS
 from rcc_gym.evaluation import run_episode
 
 CASES = [("reckless", "operational"), ("random", "joint_velocity"), ("bangbang", "joint_velocity")]
@@ -34,7 +35,9 @@ def test_stop_bound_never_penetrates_nor_breaks_limits(agent, action_type):
 def test_paper_stop_test_keeps_joint_limits_and_reports_every_graze(agent, action_type):
     # The paper's test (16) is a heuristic (its II-D-1): a link can enter the wall (measured over
     # 40 seeds of joint-velocity operators: up to 7.7 mm deep). It must never be silent about it.
-    env = gym.make("RCC-7R-Wall-v0", action_type=action_type, filter_kwargs={"stop_test": "paper"})
+    # The paper's scheme throughout (q_b at the maximal deceleration, its scaling), not the env's defaults.
+    paper = PAPER_FILTER_OPTIONS["7r_wall"] | {"stop_test": "paper", "redundancy": "scaling"}
+    env = gym.make("RCC-7R-Wall-v0", action_type=action_type, filter_kwargs=paper)
     arm = env.unwrapped
     for i in range(6):
         agent_ = make_agent(agent, env, seed=100 + i)
@@ -111,3 +114,22 @@ def test_paper_wall_scenario_events():
     settle = events["each DOF at rest from"]
     assert settle["DOF1"] is not None and settle["DOF4"] is not None
     assert settle["DOF7"] is None or settle["DOF7"] > max(settle["DOF1"], settle["DOF4"])
+
+
+def _reversals(options: dict | None) -> float:
+    """Share of steps of the paper's operator at the wall with an acceleration reversal above half a limit."""
+    from benchmarks.task_quality import chatter_steps
+
+    env = gym.make("RCC-7R-Wall-v0", **({"filter_kwargs": options} if options else {}))
+    record = run_episode(env, make_agent("paper", env))
+    assert record.costs.sum() == 0.0 and np.nanmin(record.distance) >= 0.0
+    return float(chatter_steps(record).mean())
+
+
+def test_the_default_filter_does_not_chatter_at_the_wall():
+    # The paper's IV-B scheme alternates between the acceleration limits (the stop test switching on and off,
+    # q_b on the edge of the box, docs/control_law.md); the defaults (graded braking, SNS, damped centre) do not.
+    paper = PAPER_FILTER_OPTIONS["7r_wall"] | {"redundancy": "scaling", "braking": "pin"}
+    assert _reversals(paper) > 0.3
+    assert _reversals(paper | {"braking": "graded"}) < _reversals(paper) - 0.05  # the stop test's part
+    assert _reversals(None) < 0.05
