@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import shutil
 import time
 from pathlib import Path
@@ -36,7 +35,6 @@ from typing import Any
 
 import yaml
 
-import rcc_gym
 from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError, RccGymError
 from rcc_gym.train.curriculum import greedy_misses, parse_hard_starts
@@ -48,6 +46,7 @@ from rcc_gym.train.hyperparams import (
     parse_overrides,
     to_algo_kwargs,
 )
+from rcc_gym.train.provenance import machine, versions
 from rcc_gym.wrappers import ActionRepeat
 
 EVAL_SEED_OFFSET = 1_000_000
@@ -301,27 +300,11 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "final_eval": final,
         "hyperparams": block,
         "env_kwargs": env_kwargs,
-        "versions": _versions(),
-        "machine": {"platform": platform.platform(), "processor": platform.processor(), "torch_threads": args.threads},
+        "versions": versions("stable_baselines3"),
+        "machine": machine(args.threads),
     }
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str) + "\n")
     return metrics
-
-
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import mujoco
-    import stable_baselines3
-    import torch
-
-    return {
-        "rcc_gym": rcc_gym.__version__,
-        "stable_baselines3": stable_baselines3.__version__,
-        "torch": torch.__version__,
-        "gymnasium": gymnasium.__version__,
-        "mujoco": mujoco.__version__,
-        "python": platform.python_version(),
-    }
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -32,19 +32,18 @@ from __future__ import annotations
 
 import argparse
 import json
-import platform
 import time
 from pathlib import Path
 from typing import Any
 
 import yaml
 
-import rcc_gym
 from rcc_gym.distributed import connect, import_ray
 from rcc_gym.envs import COST_KINDS
 from rcc_gym.envs.vector import BATCHED_FILTERS
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.train.hyperparams import load_hyperparams, parse_overrides, parse_policy_kwargs
+from rcc_gym.train.provenance import machine, versions
 from rcc_gym.train.rllib_policy import TRAINING_FILE, RllibPolicy
 
 METRIC_KEY = "rcc_gym_train"
@@ -334,24 +333,8 @@ def train_rllib(args: argparse.Namespace) -> dict[str, Any]:
         "settings": settings,
         "hyperparams": block,
         "env_kwargs": env_kwargs,
-        "versions": _versions(),
-        "machine": {"platform": platform.platform(), "processor": platform.processor(), "torch_threads": args.threads},
+        "versions": versions("ray"),
+        "machine": machine(args.threads),
     }
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str) + "\n")
     return metrics
-
-
-def _versions() -> dict[str, str]:
-    import gymnasium
-    import mujoco
-    import ray
-    import torch
-
-    return {
-        "rcc_gym": rcc_gym.__version__,
-        "ray": ray.__version__,
-        "torch": torch.__version__,
-        "gymnasium": gymnasium.__version__,
-        "mujoco": mujoco.__version__,
-        "python": platform.python_version(),
-    }

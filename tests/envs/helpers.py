@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from importlib import resources
@@ -10,6 +11,7 @@ from typing import Any
 import gymnasium as gym
 import mujoco
 import numpy as np
+from gymnasium.utils.env_checker import check_env as gym_check_env
 
 import rcc_gym  # noqa: F401  (registers the ids)
 
@@ -244,3 +246,22 @@ def recount(
         "acceleration": beyond(acc, limits.a_min, limits.a_max, tol["acceleration"]),
         "collision": np.any(distances < -tol["collision"], axis=-1).astype(float),
     }
+
+
+WRAPPED_WARNING = r".*is different from the unwrapped version"
+"""Gymnasium's checker notes that a made env's spaces are the wrappers'; every other warning is an error."""
+
+
+def gymnasium_check(env: gym.Env) -> None:
+    """Gymnasium's env checker on the made env and on the env itself, warnings as errors.
+
+    ``skip_render_check``: it would also make the env with ``render_mode="human"``, which
+    opens a window (no display here); rgb_array rendering is checked in test_render.py.
+    """
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        warnings.filterwarnings("ignore", message=WRAPPED_WARNING)
+        gym_check_env(env, skip_render_check=True)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        gym_check_env(env.unwrapped, skip_render_check=True)

@@ -8,20 +8,18 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env as gym_check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 from stable_baselines3.common.env_util import make_vec_env
 from stable_baselines3.common.vec_env import SubprocVecEnv
 
 from rcc_gym.envs import ENV_IDS
 
-from .helpers import ACTION_TYPES, ALL_IDS, ENV_KWARGS, make
+from .helpers import ACTION_TYPES, ALL_IDS, ENV_KWARGS, gymnasium_check, make
 
 # gym.make wraps the env (TimeLimit, OrderEnforcing, PassiveEnvChecker, the filter), and
 # Gymnasium's check_env always warns once that such an env "is different from the unwrapped
 # version". That warning says nothing about the env, so exactly it is let through; any other
 # warning is an error. The unwrapped env is checked too, with no exception at all.
-WRAPPED_WARNING = r".*is different from the unwrapped version"
 
 CASES = [(env_id, action_type) for env_id in ALL_IDS for action_type in ACTION_TYPES]
 
@@ -36,15 +34,7 @@ def test_every_registered_id_is_covered() -> None:
 @pytest.mark.parametrize("safety_filter", ["rcc", None])
 def test_gymnasium_check_env(env_id: str, action_type: str, safety_filter: str | None) -> None:
     env = make(env_id, action_type=action_type, safety_filter=safety_filter)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        warnings.filterwarnings("ignore", message=WRAPPED_WARNING)
-        # skip_render_check: it would also make the env with render_mode="human", which opens
-        # a window (no display here); rgb_array rendering is checked in test_render.py.
-        gym_check_env(env, skip_render_check=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        gym_check_env(env.unwrapped, skip_render_check=True)
+    gymnasium_check(env)
     env.close()
 
 

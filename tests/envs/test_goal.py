@@ -7,7 +7,6 @@ import warnings
 import gymnasium as gym
 import numpy as np
 import pytest
-from gymnasium.utils.env_checker import check_env as gym_check_env
 from gymnasium.vector import AutoresetMode
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
@@ -16,9 +15,7 @@ from rcc_gym.envs.goal import GOAL_KEYS, GoalArmReachEnv, GoalArmReachVectorEnv
 from rcc_gym.errors import InvalidConfigError, RccGymError
 from rcc_gym.robots.specs import ARM_3R
 
-from .helpers import ALL_IDS, ENV_KWARGS, make
-
-WRAPPED_WARNING = r".*is different from the unwrapped version"  # as in test_checkers.py
+from .helpers import ALL_IDS, ENV_KWARGS, gymnasium_check, make
 
 
 def goal_env(env_id: str, **kwargs: object) -> gym.Env:
@@ -29,13 +26,7 @@ def goal_env(env_id: str, **kwargs: object) -> gym.Env:
 @pytest.mark.parametrize("safety_filter", ["rcc", None])
 def test_gymnasium_check_env(env_id: str, safety_filter: str | None) -> None:
     env = goal_env(env_id, safety_filter=safety_filter)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        warnings.filterwarnings("ignore", message=WRAPPED_WARNING)
-        gym_check_env(env, skip_render_check=True)
-    with warnings.catch_warnings():
-        warnings.simplefilter("error")
-        gym_check_env(env.unwrapped, skip_render_check=True)
+    gymnasium_check(env)
     env.close()
 
 
