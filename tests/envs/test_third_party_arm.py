@@ -35,8 +35,9 @@ example = _load_example()
 def test_the_model_is_the_published_one_with_its_own_parts() -> None:
     """Loaded from the installed gymnasium_robotics, with defaults, meshes, actuators, a keyframe, more joints."""
     path = Path(example.kitchen_model_path())
-    assert "gymnasium_robotics" in path.parts
-    assert not path.is_relative_to(EXAMPLE.parents[1])  # not a copy in this repository
+    installed = Path(importlib.util.find_spec("gymnasium_robotics").origin).parent
+    assert path.is_relative_to(installed)  # the installed package's file, not a copy in this repository
+    assert not path.is_relative_to(EXAMPLE.parents[1] / "rcc_gym")
     model = mujoco.MjModel.from_xml_path(str(path))
     meshes = {int(model.geom_dataid[g]) for g in range(model.ngeom) if model.geom_type[g] == mujoco.mjtGeom.mjGEOM_MESH}
     assert model.nmesh > 10 and len(meshes) > 10 and model.nu >= 7 and model.nkey == 1
