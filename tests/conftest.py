@@ -1,4 +1,4 @@
-"""Test-session setup that must run before any test module imports MuJoCo or declares a property test."""
+"""Setup that must run before any test module imports MuJoCo or declares a property test."""
 
 from __future__ import annotations
 
