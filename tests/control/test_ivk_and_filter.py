@@ -366,6 +366,7 @@ def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> 
     )
     v_des = rng.normal(size=q.shape)
     whole_joint = filt.joint_velocity(q, v_prev, v_des)
+    kept = []
     for b in range(batch):
         one = filt.operational(
             q[b],
@@ -382,6 +383,19 @@ def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> 
         assert bool(whole.fallback[b]) == bool(one.fallback)
         one_joint = filt.joint_velocity(q[b], v_prev[b], v_des[b])
         np.testing.assert_array_equal(whole_joint.command[b], one_joint.command)
+        # the one-state path of control loops (kept work buffers, no FilterResult) gives the same
+        lean = filt.operational_command(
+            q[b], v_prev[b], jac[b], target[b], linear_forward(x0[b], jac[b]),
+            plane_obstacles(q[b], p0, jp, normal, offset[b]),
+        )  # fmt: skip
+        np.testing.assert_array_equal(lean.command, one.command)
+        assert (lean.p, lean.fallback, lean.incompatible) == (float(one.p), bool(one.fallback), bool(one.incompatible))
+        assert (lean.braking, lean.triggered) == (int(one.braking.sum()), int(one.triggered.sum()))
+        lean_joint = filt.joint_velocity_command(q[b], v_prev[b], v_des[b])
+        np.testing.assert_array_equal(lean_joint.command, one_joint.command)
+        kept.append(lean.command)
+    for b, command in enumerate(kept):  # each returned command is its own array, not a reused buffer
+        np.testing.assert_allclose(command, whole.command[b], rtol=1e-12, atol=1e-14)
     # The batch mixes the cases the loops of the filter branch on.
     assert whole.triggered.any() and not whole.triggered.all()
     assert not whole.fallback.all()  # robot 0 starts inside a wall: it may back out, no fallback needed
