@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from rcc_gym.envs.reach import ACTION_TYPES, COST_KINDS
-from rcc_gym.errors import RccGymError
+from rcc_gym.errors import InvalidConfigError, RccGymError
 
 DEMO_JOINTS = {3: (0, 1, 2), 7: (0, 3, 6)}
 
@@ -109,6 +109,11 @@ def _eval(args: argparse.Namespace) -> int:
     from rcc_gym.evaluation import evaluate
 
     combos = [(e, f, a) for e in _split(args.env) for f in _split(args.filter) for a in _split(args.agent)]
+    if args.video:  # checked before the grid runs, not after
+        try:
+            Path(args.video).mkdir(parents=True, exist_ok=True)
+        except OSError as exc:
+            raise InvalidConfigError(f"--video: cannot make the directory {args.video!r}: {exc}") from exc
     results = []
     try:
         from rich.progress import track
@@ -129,9 +134,6 @@ def _eval(args: argparse.Namespace) -> int:
     else:
         for env_id, filt, agent in track(combos, description="evaluating"):
             results.append(evaluate(env_id, filt, agent, args.episodes, args.seed, **kwargs))
-    if args.video:
-        for env_id, filt, agent in combos:
-            print(f"video: {_eval_video(Path(args.video), env_id, filt, agent, args.seed, kwargs)}")
     out = Path(args.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(json.dumps(results + failures, indent=2))
@@ -171,6 +173,9 @@ def _eval(args: argparse.Namespace) -> int:
         csv.writer(fh).writerows([header, *rows, *failed_rows])
     _table(f"violating steps ({args.episodes} episodes each, seed {args.seed})", header, rows)
     print(f"wrote {out} and {out.with_suffix('.csv')}")
+    if args.video:  # after the results are written: a failing video loses no row
+        for env_id, filt, agent in combos:
+            print(f"video: {_eval_video(Path(args.video), env_id, filt, agent, args.seed, kwargs)}")
     for f in failures:
         print(f"FAILED {f['env']} / {f['filter']} / {f['agent']}: {f['error']}", file=sys.stderr)
     return 1 if failures else 0
@@ -180,11 +185,10 @@ def _eval_video(folder: Path, env_id: str, filt: str, agent: str, seed: int, kwa
     """The first episode of an ``eval`` row again, recorded by ``RecordVideo``; the video's path."""
     import gymnasium as gym
 
-    from rcc_gym.agents import make_agent, training_env_options
-    from rcc_gym.evaluation import run_episode
+    from rcc_gym.agents import make_agent
+    from rcc_gym.evaluation import run_episode, with_training_options
 
-    if agent.endswith(".zip") and Path(agent).is_file():  # as evaluate() builds a policy's env
-        kwargs = training_env_options(agent, filt) | kwargs
+    kwargs = with_training_options(agent, filt, kwargs)  # as evaluate() builds a policy's env
     prefix = "_".join([env_id, filt, Path(agent).stem])
     env = _record_video(gym.make(env_id, safety_filter=filt, render_mode="rgb_array", **kwargs), folder, prefix)
     try:

@@ -319,7 +319,7 @@ class EpisodeChunk:
     wall_clock_s: float
 
 
-def _with_training_options(agent_name: str, filter_name: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
+def with_training_options(agent_name: str, filter_name: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
     """``env_kwargs`` over the training run's options of a policy (a ``.zip``, an RLlib checkpoint), else as given."""
     if agent_name.endswith(".zip") and Path(agent_name).is_file():
         trained = training_env_options(agent_name, filter_name)
@@ -347,7 +347,7 @@ def evaluate_chunk(
     _check_episodes(count)
     if isinstance(first, bool) or not (isinstance(first, int) and first >= 0):
         raise InvalidConfigError(f"first must be an int >= 0, got {first!r}")
-    env_kwargs = _with_training_options(agent_name, filter_name, env_kwargs)
+    env_kwargs = with_training_options(agent_name, filter_name, env_kwargs)
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
     start = time.perf_counter()
     try:

@@ -169,3 +169,25 @@ def test_demo_and_eval_videos_come_from_gymnasiums_record_video(tmp_path, monkey
     args = ["eval", "--env", "RCC-3R-Reach-v0", "--filter", "rcc,none", "--agent", "random", "--episodes", "1"]
     assert main([*args, "--out", str(tmp_path / "e.json"), "--video", str(tmp_path / "v")]) == 0
     assert [c[1:5] for c in calls] == [("RCC-3R-Reach-v0", f, "random", 0) for f in ("rcc", "none")]
+
+
+def test_eval_video_problems_lose_no_result(tmp_path, monkeypatch):
+    """A --video that cannot be a directory is refused before the grid; a video that fails leaves the rows written."""
+    import pytest
+
+    import rcc_gym.cli as cli
+
+    blocker = tmp_path / "a_file"
+    blocker.write_text("")
+    args = ["eval", "--env", "RCC-3R-Reach-v0", "--filter", "rcc", "--agent", "random", "--episodes", "1"]
+    with pytest.raises(SystemExit):  # argparse's error: exit status 2, the message names --video
+        main([*args, "--out", str(tmp_path / "a.json"), "--video", str(blocker / "v")])
+    assert not (tmp_path / "a.json").exists()
+
+    def broken(*_: object) -> None:
+        raise RuntimeError("the video writer broke")
+
+    monkeypatch.setattr(cli, "_eval_video", broken)
+    with pytest.raises(RuntimeError, match="video writer"):
+        main([*args, "--out", str(tmp_path / "b.json"), "--video", str(tmp_path / "v")])
+    assert (tmp_path / "b.json").is_file() and (tmp_path / "b.csv").is_file()

@@ -209,6 +209,7 @@ def teleop(
         loop_kwargs: further arguments of :class:`~rcc_gym.teleop.loop.TeleopLoop`.
     """
     loop = TeleopLoop(env_id, safety_filter, record=record is not None, **loop_kwargs)
+    owned = handle is None  # a viewer opened here is closed here
     try:
         keys = KeySource() if step is None else KeySource(step)
         source = ViewerSource(loop.arm.data, target_mocap(loop.arm.model), keys)
@@ -224,4 +225,6 @@ def teleop(
             print(f"recorded {loop.ticks} ticks: {loop.save(record)}")
         return state
     finally:
+        if owned and handle is not None:
+            handle.close()
         loop.close()

@@ -146,6 +146,22 @@ def test_teleop_runs_the_viewer_loop_and_records(tmp_path):
     assert teleop("RCC-3R-Reach-v0", handle=closing, clock=None, every=1).tick == 5  # until the window closes
 
 
+def test_teleop_closes_the_viewer_it_opened_and_only_that(monkeypatch):
+    import rcc_gym.teleop.viewer as viewer
+
+    opened: list[StubHandle] = []
+    monkeypatch.setattr(
+        viewer, "launch", lambda model, data, **kw: opened.append(StubHandle(model, data)) or opened[-1]
+    )
+    assert teleop("RCC-3R-Reach-v0", clock=None, max_ticks=3).tick == 3
+    assert len(opened) == 1 and opened[0].closed  # stopped by max_ticks: its own window is closed
+    loop_probe = TeleopLoop("RCC-3R-Reach-v0")
+    given = StubHandle(loop_probe.arm.model, loop_probe.arm.data)
+    loop_probe.close()
+    teleop("RCC-3R-Reach-v0", handle=given, clock=None, max_ticks=3)
+    assert not given.closed  # the caller's handle stays the caller's
+
+
 def test_human_render_syncs_every_frame_at_render_fps(monkeypatch):
     handles: list[StubHandle] = []
 
