@@ -4,8 +4,9 @@ Each equation of the law is one ``numba.njit`` function of one state, in the
 module of the paper's section it belongs to; the public functions broadcast
 it over leading batch dimensions (as a NumPy ufunc or generalised ufunc, or a
 compiled loop), and :class:`~rcc_gym.control.RccFilter` calls it from one
-compiled loop over the batch. ``cache=True`` keeps the machine code next to
-the sources (compiled once after an install); no ``fastmath``: the
+compiled loop over the batch. ``cache=True`` keeps the machine code of the
+``njit`` functions next to the sources (compiled once after an install; the
+ufuncs are built per process, see :data:`UFUNC`); no ``fastmath``: the
 exceedances use ``inf`` and exact comparisons.
 
 numba keys a cached function on its own source file only, so a loop of
@@ -28,8 +29,16 @@ import numpy as np
 JIT = {"cache": True, "nogil": True}
 """Options of every ``njit`` of the package."""
 
-UFUNC = {"cache": True}
-"""Options of every ``vectorize``/``guvectorize`` of the package (see :func:`vectorize`, :func:`guvectorize`)."""
+UFUNC = {"cache": False}
+"""Options of every ``vectorize``/``guvectorize`` of the package (see :func:`vectorize`, :func:`guvectorize`).
+
+Not cached on disk: numba's cache of a generalised ufunc is two files (the
+kernel's and the ufunc's), and two processes compiling at once can write
+them with different symbol names, after which every process that loads them
+crashes (numba issue 10128, open in numba 0.68; the test suite's two workers
+met it on a fresh clone). The ufuncs are built in each process on first use,
+from the cached ``njit`` kernels they wrap.
+"""
 
 
 @nb.njit(**JIT)
@@ -57,12 +66,12 @@ def matmul(a: np.ndarray, b: np.ndarray) -> np.ndarray:  # pragma: no cover - co
 
 
 def vectorize(signatures: list[str]) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """``numba.vectorize(signatures, cache=True)``, built on the first call rather than at import."""
+    """``numba.vectorize(signatures)`` with :data:`UFUNC`, built on the first call rather than at import."""
     return _lazy(lambda func: nb.vectorize(signatures, **UFUNC)(func))
 
 
 def guvectorize(signatures: list[str], layout: str) -> Callable[[Callable[..., Any]], Callable[..., Any]]:
-    """``numba.guvectorize(signatures, layout, cache=True)``, built on the first call rather than at import."""
+    """``numba.guvectorize(signatures, layout)`` with :data:`UFUNC`, built on the first call rather than at import."""
     return _lazy(lambda func: nb.guvectorize(signatures, layout, **UFUNC)(func))
 
 
