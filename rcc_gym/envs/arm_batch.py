@@ -56,6 +56,25 @@ RAW_DAMPING = 1e-3
 """Damping ``λ`` [m] of the raw arm's pseudo-inverse ``Jᵀ(JJᵀ + λ²I)⁻¹``."""
 
 
+class _StepRecord:
+    """The kept outputs of :meth:`ArmBatch.execute_one`: the distance and the costs in one buffer, the reward."""
+
+    def __init__(self, kinds: int) -> None:
+        self.values = np.zeros(1 + kinds)  # [distance, costs...]
+        self.reward = np.zeros(1)
+        self._views()
+
+    def _views(self) -> None:
+        self.distance, self.costs = self.values[:1], self.values[1:].reshape(1, -1)
+
+    def __getstate__(self) -> dict:
+        return {"values": self.values, "reward": self.reward}  # views pickle as copies: made again
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._views()
+
+
 class ArmBatch:
     r"""``N`` rows of one arm-reaching task (see the module docstring).
 
@@ -165,6 +184,9 @@ class ArmBatch:
         self._reward_settings = np.array(
             [VIOLATION_TOLERANCE["collision"], self.distance_weight, self.success_bonus, self.success_radius]
         )
+        self.min_obstacle_distance = np.full(big_n, np.inf)
+        """Each row's smallest link/obstacle distance [m] after the last step, (N,) (inf without obstacles)."""
+        self._record = _StepRecord(len(COST_KINDS))
         self.refresh()
 
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box | gym_spaces.Dict]:
@@ -281,30 +303,56 @@ class ArmBatch:
         limits with :data:`VIOLATION_TOLERANCE`, and are added to :attr:`totals`.
         """
         everyone = rows is None or bool(rows.all())
-        shaping = self.joint_shaping
-        q_next, v_next = np.empty_like(self.q), np.empty_like(self.v)
         costs = np.zeros((self.num_rows, len(COST_KINDS)))
         stepping = self._everyone if everyone else rows
-        if not _integrate_and_check(
-            self.q, self.v, command, self._bounds, self._slack, self.dt, stepping, q_next, v_next, costs
-        ):  # nothing changed yet: the state stays as it was
-            bad = np.flatnonzero(stepping & ~np.isfinite(command).all(axis=-1)).tolist()
-            raise InvalidActionError(f"joint command must be finite; rows {bad} are not")
-        if shaping:  # the step's progress toward q*; NaN rows (targets given from outside) have none
-            progress = np.linalg.norm(self.q - self.target_configuration, axis=-1)
-            progress -= np.linalg.norm(q_next - self.target_configuration, axis=-1)
-        self.q, self.v = q_next, v_next
+        progress = self._integrate(command, stepping, costs)
         self.batch_kinematics.refresh(self.q, self._all if everyone else np.flatnonzero(rows))
         kin = self.batch_kinematics
         distance, reward = np.empty((2, self.num_rows))
         _account(
             kin.ee_position, self.target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
-            self.totals,
+            self.totals, self.min_obstacle_distance,
         )  # fmt: skip
-        if shaping:
-            reward += shaping * np.where(stepping, np.nan_to_num(progress), 0.0)
+        if progress is not None:
+            reward += self.joint_shaping * np.where(stepping, np.nan_to_num(progress), 0.0)
         terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
         return costs, reward, terminated, distance
+
+    def execute_one(self, command: FloatArray) -> tuple[list[float], float, bool]:
+        """:meth:`execute` of a batch of one, command (n,) [rad/s], without the batch bookkeeping.
+
+        Returns ``(record, reward, terminated)``: ``record`` the Python floats
+        of :attr:`record` (the distance [m] to the target after the step, the
+        four costs, then the four running totals); the buffers are kept
+        between calls.
+        """
+        rec = self._record
+        progress = self._integrate(command[None], self._everyone, rec.costs)
+        self.batch_kinematics.refresh(self.q, self._all)
+        kin = self.batch_kinematics
+        _account(
+            kin.ee_position, self.target, kin.distance, self._reward_settings, self._everyone, rec.distance,
+            rec.costs, rec.reward, self.totals, self.min_obstacle_distance,
+        )  # fmt: skip
+        reward = rec.reward[0]
+        if progress is not None:
+            reward += self.joint_shaping * float(np.nan_to_num(progress[0]))
+        terminated = self.terminate_on_collision and rec.costs[0, 3] > 0.0
+        return rec.values.tolist() + self.totals[0].tolist(), float(reward), bool(terminated)
+
+    def _integrate(self, command: FloatArray, stepping: np.ndarray, costs: FloatArray) -> FloatArray | None:
+        """(27) in place on the stepping rows, their costs 0-2 into ``costs``; the shaping progress, if any.
+
+        A non-finite command on a stepping row raises InvalidActionError before anything changes.
+        """
+        if self.joint_shaping:  # the step's progress toward q*; NaN rows (targets given from outside) have none
+            before = np.linalg.norm(self.q - self.target_configuration, axis=-1)
+        if not _integrate_and_check(self.q, self.v, command, self._bounds, self._slack, self.dt, stepping, costs):
+            bad = np.flatnonzero(stepping & ~np.isfinite(command).all(axis=-1)).tolist()
+            raise InvalidActionError(f"joint command must be finite; rows {bad} are not")
+        if self.joint_shaping:
+            return before - np.linalg.norm(self.q - self.target_configuration, axis=-1)
+        return None
 
     def observations(self) -> np.ndarray | dict[str, np.ndarray]:
         """The observations of every row, clipped to the observation bounds (:meth:`spaces`).
@@ -372,7 +420,7 @@ class ArmBatch:
         """Set every row's joint positions (N, n) [rad] and velocities [rad/s] from outside (may break limits)."""
         q = self.check_vector("q", q, (self.num_rows, self.n), state=True)
         v = np.zeros_like(q) if v is None else self.check_vector("v", v, (self.num_rows, self.n), state=True)
-        self.q, self.v = q, v
+        self.q[:], self.v[:] = q, v
         self.refresh()
 
     def start(self, rng: np.random.Generator) -> FloatArray:
@@ -428,32 +476,31 @@ def _integrate_and_check(
     slack: np.ndarray,
     dt: float,
     stepping: np.ndarray,
-    q_next: np.ndarray,
-    v_next: np.ndarray,
     costs: np.ndarray,
 ) -> bool:  # pragma: no cover - compiled
-    """The discrete model (27) and the position, velocity and acceleration checks, row by row.
+    """The discrete model (27) in place, and the position, velocity and acceleration checks, row by row.
 
-    For the rows in ``stepping``: ``q_next = q + command·dt``, ``v_next =
-    command``, and ``costs[:, 0:3]`` = 1 where ``q_next``, ``command`` or
-    ``(command - v)/dt`` leaves ``[bounds[0, k] - slack[k], bounds[1, k] + slack[k]]``
-    on some joint. The other rows keep their state and zero costs. Returns
-    False, as soon as it meets one, if a stepping row's command is not finite.
+    For the rows in ``stepping``: ``q ← q + command·dt``, ``v ← command``, and
+    ``costs[:, 0:3]`` = 1 where the new ``q``, ``command`` or ``(command -
+    v)/dt`` leaves ``[bounds[0, k] - slack[k], bounds[1, k] + slack[k]]`` on
+    some joint. The other rows are left as they are. Returns False, having
+    changed nothing, if a stepping row's command is not finite.
     """
     for b in range(q.shape[0]):
+        if stepping[b]:
+            for i in range(q.shape[1]):
+                if not np.isfinite(command[b, i]):
+                    return False
+    for b in range(q.shape[0]):
         if not stepping[b]:
-            q_next[b] = q[b]
-            v_next[b] = v[b]
             continue
         pos = vel = acc = 0.0
         for i in range(q.shape[1]):
             c = command[b, i]
-            if not np.isfinite(c):
-                return False
             x = q[b, i] + c * dt
             a = (c - v[b, i]) / dt
-            q_next[b, i] = x
-            v_next[b, i] = c
+            q[b, i] = x
+            v[b, i] = c
             if x < bounds[0, 0, i] - slack[0] or x > bounds[1, 0, i] + slack[0]:
                 pos = 1.0
             if c < bounds[0, 1, i] - slack[1] or c > bounds[1, 1, i] + slack[1]:
@@ -505,20 +552,26 @@ def _distance_and_collision(
     stepping: np.ndarray,
     distance: np.ndarray,
     costs: np.ndarray | None,
+    min_distance: np.ndarray | None = None,
 ) -> None:  # pragma: no cover - compiled
-    """``distance[b] = ‖target_b - ee_b‖`` [m]; ``costs[b, 3]`` = 1 where a stepping row has a pair below ``-tol``."""
+    """``distance[b] = ‖target_b - ee_b‖`` [m]; ``costs[b, 3]`` = 1 where a stepping row has a pair below ``-tol``.
+
+    ``min_distance`` (N,), when given: each row's smallest pair distance [m].
+    """
     for b in range(ee.shape[0]):
         s = 0.0
         for k in range(ee.shape[1]):
             e = target[b, k] - ee[b, k]
             s += e * e
         distance[b] = np.sqrt(s)
-        if costs is not None and stepping[b] and pair_distance.shape[0]:
-            hit = 0.0
+        if pair_distance.shape[0]:
+            low = np.inf
             for k in range(pair_distance.shape[1]):
-                if pair_distance[b, k] < -tol:
-                    hit = 1.0
-            costs[b, 3] = hit
+                low = min(low, pair_distance[b, k])
+            if costs is not None and stepping[b]:
+                costs[b, 3] = 1.0 if low < -tol else 0.0
+            if min_distance is not None:
+                min_distance[b] = low
 
 
 @nb.njit(cache=True, nogil=True)
@@ -556,13 +609,14 @@ def _account(
     costs: np.ndarray,
     reward: np.ndarray,
     totals: np.ndarray,
+    min_distance: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
     """After a step: :func:`_distance_and_collision` then :func:`_reward_and_totals`, in one call.
 
     ``settings``: the collision tolerance [m], the distance weight [1/m], the
     success bonus and the success radius [m].
     """
-    _distance_and_collision(ee, target, pair_distance, settings[0], stepping, distance, costs)
+    _distance_and_collision(ee, target, pair_distance, settings[0], stepping, distance, costs, min_distance)
     _reward_and_totals(distance, costs, stepping, settings[1], settings[2], settings[3], reward, totals)
 
 

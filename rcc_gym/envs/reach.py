@@ -276,17 +276,17 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
         if v.shape != (self.n,):
             raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}")
         try:
-            costs, reward, terminated, distance = self.batch.execute(v[None])
+            record, reward, terminated = self.batch.execute_one(v)
         except InvalidActionError:
             raise InvalidActionError(f"joint command must be a finite array of shape ({self.n},), got {v!r}") from None
-        info = self._info(costs[0], float(distance[0]))
+        info = self._info_of(record)
         if self.batch.num_pairs:
-            info["min_obstacle_distance"] = float(self.batch.batch_kinematics.distance[0].min())
+            info["min_obstacle_distance"] = self.batch.min_obstacle_distance[0].item()
         if extra_info:
             info.update(extra_info)
         if self.render_mode == "human":
             self.render()
-        return self._observation(), float(reward[0]), bool(terminated[0]), False, info
+        return self._observation(), reward, terminated, False, info
 
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
@@ -381,8 +381,11 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     def _info(self, costs: FloatArray, distance: float | None = None) -> dict[str, Any]:
         if distance is None:
             distance = float(self.batch.distances()[0])
-        c0, c1, c2, c3 = costs.tolist()
-        t0, t1, t2, t3 = self.batch.totals[0].tolist()
+        return self._info_of([distance, *costs.tolist(), *self.batch.totals[0].tolist()])
+
+    def _info_of(self, record: list[float]) -> dict[str, Any]:
+        """The info of ``record``: the distance [m], the four costs, the four running totals (Python floats)."""
+        distance, c0, c1, c2, c3, t0, t1, t2, t3 = record
         return {  # one literal: the keys of COST_KINDS, in order
             "distance": distance,
             "is_success": distance < self.success_radius,

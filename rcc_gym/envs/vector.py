@@ -223,13 +223,13 @@ class ArmReachVectorEnv(VectorEnv):
 
     @property
     def q(self) -> FloatArray:
-        """Joint positions [rad] of every env, (N, n)."""
-        return self.batch.q
+        """Joint positions [rad] of every env, (N, n) (a copy)."""
+        return self.batch.q.copy()
 
     @property
     def v(self) -> FloatArray:
-        """Last commands [rad/s] of every env, (N, n)."""
-        return self.batch.v
+        """Last commands [rad/s] of every env, (N, n) (a copy)."""
+        return self.batch.v.copy()
 
     @property
     def target(self) -> FloatArray:
@@ -377,7 +377,7 @@ class ArmReachVectorEnv(VectorEnv):
                 truncated &= stepping
         extra = filter_info
         if b.num_pairs:
-            extra = {"min_obstacle_distance": b.batch_kinematics.distance.min(axis=-1)} | filter_info
+            extra = {"min_obstacle_distance": b.min_obstacle_distance.copy()} | filter_info
         done = terminated | truncated
 
         if any_reset:

@@ -1,9 +1,12 @@
 r"""A thin kinematics layer over MuJoCo: end effector, Jacobians, distances.
 
-Everything the filter needs is computed by MuJoCo itself: forward kinematics
+Everything the filter needs comes from MuJoCo: forward kinematics
 (``mj_kinematics``), the end-effector Jacobian (``mj_jacSite``), signed
 distances and closest points between link capsules and obstacles
-(``mj_geomDistance``) and their point Jacobians (``mj_jac``). Configurations
+(``mj_geomDistance``). The Jacobians of those closest points are assembled
+in one compiled pass from the joint axes and anchors ``mj_kinematics``
+computes (``axis × (A − anchor)`` per hinge, what ``mj_jac`` returns for
+hinges, without one Python call per pair). Configurations
 other than the env's (``q_b``, ``q_stop``) are evaluated on a separate
 ``MjData``, so the env's state is never disturbed.
 
@@ -76,7 +79,11 @@ class ArmKinematics:
         )
         self.links = self._collision_links()
         self.pairs = np.array([(g, o) for o in self.obstacles for g in self.links], dtype=int).reshape(-1, 2)
-        self._pair_bodies = model.geom_bodyid[self.pairs[:, 0]].astype(int)
+        self._pair_bodies = model.geom_bodyid[self.pairs[:, 0]].astype(np.int64)
+        self.pair_moves = np.zeros((len(self.pairs), self.n), dtype=np.bool_)
+        """``pair_moves[g, j]``: arm joint j moves pair g's link (its column of the pair's Jacobian is not 0)."""
+        for g, body in enumerate(self._pair_bodies):
+            self.pair_moves[g, self._joint_chain(body)] = True
         self._scratch = mujoco.MjData(model)
         self._jacp = np.zeros((3, model.nv))
         self.reach = self._reach()
@@ -140,19 +147,20 @@ class ArmKinematics:
         ``known``: the ``(distances, fromto)`` of :meth:`distances` at this same
         state, when the caller has them (the env does after each step).
         """
-        m, model = len(self.pairs), self.model
+        m = len(self.pairs)
         if known is None:
             fromto = np.empty((m, 6))
             dist = self.distances(data, fromto)
         else:
             dist, fromto = known
-        jac = np.empty((m, 3, self.n))
-        for i in range(m):  # the Jacobian of each closest point A
-            mujoco.mj_jac(model, data, jac[i], None, fromto[i, :3], self._pair_bodies[i])
-        point = fromto[:, :3]
-        normal = pair_normals(dist, fromto, data.geom_xpos[self.pairs[:, 1]])
+        dist, fromto = np.ascontiguousarray(dist, dtype=np.float64), np.ascontiguousarray(fromto, dtype=np.float64)
+        jac, normal, local = np.empty((m, 3, self.n)), np.empty((m, 3)), np.empty((m, 3))
         bodies = self._pair_bodies
-        local = points_in_body_frames(point, data.xpos[bodies], data.xmat[bodies])
+        _pair_geometry_into(
+            data.xanchor, data.xaxis, data.xpos, data.xmat, dist, fromto, data.geom_xpos[self.pairs[:, 1]], bodies,
+            self.pair_moves, jac, normal, local,
+        )  # fmt: skip
+        point = fromto[:, :3]
 
         def positions_at(q: FloatArray) -> FloatArray:
             self.update(self._scratch, q, jacobians=False)
@@ -232,50 +240,64 @@ def limit_pair(name: str, value: object, n: int) -> tuple[object, object]:
     raise error
 
 
-def pair_normals(distance: FloatArray, fromto: FloatArray, obstacle_centre: FloatArray) -> FloatArray:
-    """Unit normals ``n`` from each pair's closest point A toward its obstacle, shape (..., m, 3).
-
-    ``fromto`` (..., m, 6) is what ``mj_geomDistance`` writes: the closest points
-    on the link, then on the obstacle. It runs from the link to the obstacle
-    when they are apart and the other way when they overlap, so ``n`` flips
-    with the sign of ``distance``; touching geoms (no gap) take the direction
-    to the obstacle's centre.
-    """
-    distance = np.asarray(distance, dtype=np.float64)
-    m = distance.shape[-1]
-    rows = np.ascontiguousarray(distance.reshape(-1, m))
-    out = np.empty((rows.shape[0], m, 3))
-    fromto = np.ascontiguousarray(np.asarray(fromto, dtype=np.float64).reshape(-1, m, 6))
-    _pair_normals_into(rows, fromto, np.ascontiguousarray(obstacle_centre, dtype=np.float64), out)
-    return out.reshape(distance.shape + (3,))
-
-
 @nb.njit(cache=True, nogil=True)
-def _pair_normals_into(
-    distance: np.ndarray, fromto: np.ndarray, obstacle_centre: np.ndarray, out: np.ndarray
+def _pair_geometry_into(
+    xanchor: np.ndarray,
+    xaxis: np.ndarray,
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    distance: np.ndarray,
+    fromto: np.ndarray,
+    obstacle_centre: np.ndarray,
+    bodies: np.ndarray,
+    moves: np.ndarray,
+    jac: np.ndarray,
+    normal: np.ndarray,
+    local: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """:func:`pair_normals` of every row (N, p) into ``out`` (N, p, 3); ``obstacle_centre`` (p, 3)."""
-    for b in range(distance.shape[0]):
-        for k in range(distance.shape[1]):
-            g0 = fromto[b, k, 3] - fromto[b, k, 0]
-            g1 = fromto[b, k, 4] - fromto[b, k, 1]
-            g2 = fromto[b, k, 5] - fromto[b, k, 2]
+    r"""What the filter needs of each pair beyond its distance, from MuJoCo's kinematics of one state.
+
+    Inputs: ``xanchor``, ``xaxis`` (njnt, 3), ``xpos`` (nbody, 3), ``xmat``
+    (nbody, 9) of ``mj_kinematics``; per pair, ``distance`` (p,) and
+    ``fromto`` (p, 6) of ``mj_geomDistance``, the obstacle's centre (p, 3),
+    the link's body (p,) and ``moves`` (p, n), the arm joints that move it.
+    Outputs, per pair:
+
+    * ``jac`` (p, 3, n) [m/rad]: the translational Jacobian of the closest
+      point A, column ``j`` = ``axis_j × (A − anchor_j)`` for a hinge that
+      moves the link, 0 otherwise (what ``mj_jac`` returns for hinges);
+    * ``normal`` (p, 3): the unit vector from A toward the obstacle.
+      ``fromto`` runs from the link to the obstacle when they are apart and
+      the other way when they overlap, so ``n`` flips with the sign of the
+      distance; touching geoms (no gap) take the direction to the
+      obstacle's centre;
+    * ``local`` (p, 3) [m]: A in its body's frame, ``Rᵀ(A − x_body)``, to
+      follow the same material point to another configuration.
+    """
+    for k in range(distance.shape[0]):
+        a0, a1, a2 = fromto[k, 0], fromto[k, 1], fromto[k, 2]
+        for j in range(jac.shape[2]):
+            if moves[k, j]:
+                r0, r1, r2 = a0 - xanchor[j, 0], a1 - xanchor[j, 1], a2 - xanchor[j, 2]
+                w0, w1, w2 = xaxis[j, 0], xaxis[j, 1], xaxis[j, 2]
+                jac[k, 0, j] = w1 * r2 - w2 * r1
+                jac[k, 1, j] = w2 * r0 - w0 * r2
+                jac[k, 2, j] = w0 * r1 - w1 * r0
+            else:
+                jac[k, 0, j] = jac[k, 1, j] = jac[k, 2, j] = 0.0
+        g0, g1, g2 = fromto[k, 3] - a0, fromto[k, 4] - a1, fromto[k, 5] - a2
+        norm = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
+        if norm <= 1e-12:  # touching: toward the obstacle's centre
+            g0, g1, g2 = obstacle_centre[k, 0] - a0, obstacle_centre[k, 1] - a1, obstacle_centre[k, 2] - a2
             norm = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-            if norm <= 1e-12:  # touching: toward the obstacle's centre
-                g0 = obstacle_centre[k, 0] - fromto[b, k, 0]
-                g1 = obstacle_centre[k, 1] - fromto[b, k, 1]
-                g2 = obstacle_centre[k, 2] - fromto[b, k, 2]
-                norm = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
-            elif distance[b, k] < 0.0:  # overlapping: fromto runs from the obstacle to the link
-                g0, g1, g2 = -g0, -g1, -g2
-            norm = max(norm, 1e-12)
-            out[b, k, 0], out[b, k, 1], out[b, k, 2] = g0 / norm, g1 / norm, g2 / norm
-
-
-def points_in_body_frames(point: FloatArray, body_pos: FloatArray, body_xmat: FloatArray) -> FloatArray:
-    """World points (..., m, 3) in the frames of their bodies (``xpos`` (..., m, 3), ``xmat`` (..., m, 9))."""
-    rot = body_xmat.reshape(body_xmat.shape[:-1] + (3, 3))
-    return np.einsum("...ji,...j->...i", rot, point - body_pos)
+        elif distance[k] < 0.0:  # overlapping: fromto runs from the obstacle to the link
+            g0, g1, g2 = -g0, -g1, -g2
+        norm = max(norm, 1e-12)
+        normal[k, 0], normal[k, 1], normal[k, 2] = g0 / norm, g1 / norm, g2 / norm
+        body = bodies[k]
+        d0, d1, d2 = a0 - xpos[body, 0], a1 - xpos[body, 1], a2 - xpos[body, 2]
+        for c in range(3):  # Rᵀ·d, xmat row-major
+            local[k, c] = xmat[body, c] * d0 + xmat[body, 3 + c] * d1 + xmat[body, 6 + c] * d2
 
 
 def _lookup(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, arg: str) -> int:
@@ -292,7 +314,7 @@ class BatchKinematics:
     preallocated arrays: at ``q(k)``, ``mj_kinematics`` and ``mj_comPos``, the
     end-effector Jacobian (``mj_jacSite``) when asked for and, for every
     link/obstacle pair, ``mj_geomDistance`` and the Jacobian of the closest
-    point (``mj_jac``); at other configurations (``q_b``, ``q_stop``),
+    point (:func:`_pair_geometry_into`); at other configurations (``q_b``, ``q_stop``),
     :meth:`forward` and :meth:`positions_at` on a scratch ``MjData``.
 
     The arm has no dynamics, so ``mj_kinematics`` is a function of ``qpos``
@@ -331,20 +353,15 @@ class BatchKinematics:
         self._jac = np.zeros((big_n, 3, nv))
         self.distance = np.zeros((big_n, p))
         self._fromto = np.zeros((big_n, p, 6))
-        self._pjac = np.zeros((big_n, p, 3, nv))
-        self._xpos = np.zeros((big_n, model.nbody, 3))
-        self._xmat = np.zeros((big_n, model.nbody, 9))
+        self._pjac = np.zeros((big_n, p, 3, n))
         self._normal = np.zeros((big_n, p, 3))
         self._local = np.zeros((big_n, p, 3))
         self._fk = np.zeros((big_n, 3))
         self._stop_xpos = np.zeros((big_n, model.nbody, 3))
         self._stop_xmat = np.zeros((big_n, model.nbody, 9))
         self._pair_geoms = [(int(g), int(o)) for g, o in kinematics.pairs]
-        self._bodies = model.geom_bodyid[kinematics.pairs[:, 0]].astype(int) if p else np.zeros(0, dtype=int)
-        self._views: list[list[tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]]] | None = None
+        self._bodies = model.geom_bodyid[kinematics.pairs[:, 0]].astype(np.int64) if p else np.zeros(0, np.int64)
         self._obstacle_centre = np.zeros((p, 3))
-        self._local_stale = True
-        self._first_row_obstacles: Obstacles | None = None
         if p:
             mujoco.mj_kinematics(model, self.data)
             self._obstacle_centre = self.data.geom_xpos[kinematics.pairs[:, 1]].copy()  # static geoms
@@ -355,6 +372,25 @@ class BatchKinematics:
         first = int(self._axes[0])
         consecutive = np.array_equal(self._axes, np.arange(first, first + len(self._axes)))
         self._axes_slice = slice(first, first + len(self._axes)) if consecutive else None
+        self._pair_moves = kinematics.pair_moves
+        self._views()
+
+    def _views(self) -> None:
+        """The views the refresh writes through, made once (and again after unpickling: a view pickles as a copy)."""
+        data, site = self.data, self.kinematics.site
+        self._row_views = (self.model, data, data.qpos[: self.n], data.site_xpos[site], self._site_pos, self._jac, site)
+        self._pair_row_views: list[list[tuple[int, int, np.ndarray]]] | None = None
+        self._first_row_obstacles: Obstacles | None = None
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        for name in ("_row_views", "_pair_row_views", "_first_row_obstacles"):
+            del state[name]
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        self.__dict__.update(state)
+        self._views()
 
     def enable_pair_geometry(self) -> bool:
         """Compute the pairs' Jacobians and normals from the next refresh on; True if that is new."""
@@ -366,31 +402,34 @@ class BatchKinematics:
     def refresh(self, q: FloatArray, rows: np.ndarray | range | None = None) -> None:
         """Kinematics at ``q`` (N, n) [rad] of the given rows (all by default) into the buffers."""
         rows = self._all if rows is None else rows
-        model, data = self.model, self.data
-        kinematics, com_pos, jac_site = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_jacSite
-        geom_distance, jac = mujoco.mj_geomDistance, mujoco.mj_jac
-        qpos, site_row, xpos, xmat = data.qpos[: self.n], data.site_xpos[self.kinematics.site], data.xpos, data.xmat
-        site, site_pos, jacs, dist = self.kinematics.site, self._site_pos, self._jac, self.distance
-        need_jac, need_pairs, pairs = self._need_jac, self._need_pairs, self._pair_geoms
-        views = self._pair_views() if need_pairs else None
+        model, data, qpos, site_row, site_pos, jacs, site = self._row_views
+        kinematics, com_pos, jac_site, geom_distance = (
+            mujoco.mj_kinematics,
+            mujoco.mj_comPos,
+            mujoco.mj_jacSite,
+            mujoco.mj_geomDistance,
+        )
+        need_jac, need_pairs, pairs, dist = self._need_jac, self._need_pairs, self._pair_geoms, self.distance
+        if need_pairs:
+            xanchor, xaxis, xpos, xmat = data.xanchor, data.xaxis, data.xpos, data.xmat
+            pair_moves, bodies, centre = self._pair_moves, self._bodies, self._obstacle_centre
+            pair_rows = self._pair_rows()
+            fromto, pjac, normal, local = self._fromto, self._pjac, self._normal, self._local
         for i in rows:
             qpos[:] = q[i]
             kinematics(model, data)
-            if need_jac or need_pairs:
-                com_pos(model, data)
             if need_jac:
+                com_pos(model, data)
                 jac_site(model, data, jacs[i], None, site)
             site_pos[i] = site_row
-            if views is not None:
+            if need_pairs:
                 d_i = dist[i]
-                for k, (g, o, body, fromto, point, pjac) in enumerate(views[i]):
-                    d_i[k] = geom_distance(model, data, g, o, DISTANCE_HORIZON, fromto)
-                    jac(model, data, pjac, None, point, body)
-                self._xpos[i] = xpos
-                self._xmat[i] = xmat
+                d_i[:] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, f) for g, o, f in pair_rows[i]]
+                _pair_geometry_into(
+                    xanchor, xaxis, xpos, xmat, d_i, fromto[i], centre, bodies, pair_moves, pjac[i], normal[i], local[i]
+                )
             elif pairs:
-                for k, (g, o) in enumerate(pairs):
-                    dist[i, k] = geom_distance(model, data, g, o, DISTANCE_HORIZON, None)
+                dist[i] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, None) for g, o in pairs]
         axes = self._axes_slice  # a slice when the task axes are consecutive (a view, no index array)
         if axes is None:
             site_pos.take(self._axes, axis=1, out=self.ee_position)
@@ -400,9 +439,6 @@ class BatchKinematics:
             self.ee_position[:] = site_pos[:, axes]
             if need_jac:
                 self.ee_jacobian[:] = jacs[:, axes, : self.n]
-        if need_pairs:
-            _pair_normals_into(self.distance, self._fromto, self._obstacle_centre, self._normal)
-            self._local_stale = True
 
     def forward(self, q: FloatArray) -> FloatArray:
         """End-effector task coordinates at other configurations ``q`` (N, n) [rad], (N, m) [m]."""
@@ -424,9 +460,6 @@ class BatchKinematics:
             self._stop_xpos[i] = xpos
             self._stop_xmat[i] = xmat
         b, rows = self._bodies, len(q)
-        if self._local_stale:  # the closest points A in their bodies' frames at q(k), computed when first needed
-            self._local[:] = points_in_body_frames(self._fromto[:, :, :3], self._xpos[:, b], self._xmat[:, b])
-            self._local_stale = False
         rot = self._stop_xmat[:rows][:, b].reshape(rows, self.p, 3, 3)
         return self._stop_xpos[:rows][:, b] + np.einsum("...ij,...j->...i", rot, self._local[:rows])
 
@@ -435,7 +468,7 @@ class BatchKinematics:
         return Obstacles(
             self.distance,
             self._normal,
-            self._pjac[..., : self.n],
+            self._pjac,
             self._fromto[..., :3],
             self.positions_at,
             self.kinematics.reach,
@@ -447,7 +480,7 @@ class BatchKinematics:
             self._first_row_obstacles = Obstacles(
                 self.distance[0],
                 self._normal[0],
-                self._pjac[0, ..., : self.n],
+                self._pjac[0],
                 self._fromto[0, :, :3],
                 self._first_row_positions_at,
                 self.kinematics.reach,
@@ -464,14 +497,10 @@ class BatchKinematics:
     def _first_row_positions_at(self, q: FloatArray) -> FloatArray:
         return self.positions_at(q[None])[0]
 
-    def _pair_views(self) -> list[list[tuple[int, int, int, np.ndarray, np.ndarray, np.ndarray]]]:
-        """Per row and pair: the geoms, the body, and the views MuJoCo writes ``fromto`` and ``J_p(A)`` into."""
-        if self._views is None:
-            self._views = [
-                [
-                    (g, o, int(body), self._fromto[i, k], self._fromto[i, k, :3], self._pjac[i, k])
-                    for k, ((g, o), body) in enumerate(zip(self._pair_geoms, self._bodies, strict=True))
-                ]
-                for i in range(self.num_rows)
+    def _pair_rows(self) -> list[list[tuple[int, int, np.ndarray]]]:
+        """Per row and pair: the two geoms and the view of ``fromto`` that ``mj_geomDistance`` writes, made once."""
+        if self._pair_row_views is None:
+            self._pair_row_views = [
+                [(g, o, self._fromto[i, k]) for k, (g, o) in enumerate(self._pair_geoms)] for i in range(self.num_rows)
             ]
-        return self._views
+        return self._pair_row_views
