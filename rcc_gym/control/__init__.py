@@ -27,6 +27,7 @@ from rcc_gym.control.filter import (
 )
 from rcc_gym.control.ivk import normalised_weights, null_space_velocity, prioritized_ivk, weighted_pinv, weighted_solve
 from rcc_gym.control.limits import JointLimits
+from rcc_gym.control.loop import SUMMARY, FilterLoop
 from rcc_gym.control.obstacles import (
     Obstacles,
     brake_bounds,
@@ -41,10 +42,12 @@ __all__ = [
     "BOX_TOLERANCE",
     "Constraints",
     "FilterCommand",
+    "FilterLoop",
     "FilterResult",
     "JointLimits",
     "Obstacles",
     "RccFilter",
+    "SUMMARY",
     "acceleration_bounds",
     "box_exceedance",
     "brake_bounds",

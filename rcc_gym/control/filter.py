@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Literal, NamedTuple
+from typing import TYPE_CHECKING, Literal, NamedTuple
 
 import numba as nb
 import numpy as np
@@ -66,6 +66,9 @@ from rcc_gym.control.obstacles import (
 from rcc_gym.control.scaling import command_of, exceedances_into, rooms_into, scale_factor_of
 from rcc_gym.control.sns import saturate_in_null_space
 from rcc_gym.errors import InvalidConfigError, InvalidStateError
+
+if TYPE_CHECKING:
+    from rcc_gym.control.loop import FilterLoop
 
 Scheme = Literal["displaced", "algorithm1"]
 Law = Literal["hierarchy", "passive"]
@@ -770,6 +773,37 @@ class RccFilter:
         return _result(batch, reals, joint_flags, pair_flags, state_flags, p, 1)
 
     # -- one state, for control loops -----------------------------------------------------------
+
+    def bind(
+        self,
+        q: FloatArray,
+        v_prev: FloatArray,
+        *,
+        jacobian: FloatArray | None = None,
+        target: FloatArray | None = None,
+        forward: Callable[[FloatArray], FloatArray] | None = None,
+        v_des: FloatArray | None = None,
+        obstacles: Obstacles | None = None,
+        null_velocity: FloatArray | None = None,
+    ) -> FilterLoop:
+        r"""The filter bound to a control loop's arrays, which the loop updates in place every period.
+
+        Give ``jacobian`` (B, m, n), ``target`` (B, m) and ``forward``
+        (``q_b`` (B, n) -> ``X(q_b)`` (B, m)) for operational requests, as
+        :meth:`operational` takes them (``null_velocity`` (B, n) optional), or
+        ``v_des`` (B, n) for joint-velocity requests, as :meth:`joint_velocity`;
+        ``q``, ``v_prev`` (B, n); ``obstacles`` with arrays of leading size B.
+        Every array must be C-contiguous float64 (checked here, once). Each call
+        of the returned :class:`~rcc_gym.control.loop.FilterLoop` returns the
+        commands (B, n) [rad/s] of what the arrays hold then, with no
+        allocation and no checks: the lean path of a control loop.
+        """
+        from rcc_gym.control.loop import FilterLoop
+
+        return FilterLoop(
+            self, q, v_prev, jacobian=jacobian, target=target, forward=forward, v_des=v_des, obstacles=obstacles,
+            null_velocity=null_velocity,
+        )  # fmt: skip
 
     def operational_command(
         self,

@@ -18,7 +18,7 @@ from typing import Any
 
 import numpy as np
 
-from rcc_gym.control import FilterResult, Obstacles, RccFilter
+from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.envs.arm_batch import ArmBatch
 from rcc_gym.errors import InvalidConfigError
@@ -72,6 +72,11 @@ class RccCommand(BatchCommand):
     space (``null_velocity``), so that where nothing binds and every joint
     has the same room the command is ``v_q + J⁺ẋ``, what the raw arm executes.
 
+    The filter is bound once (:meth:`~rcc_gym.control.RccFilter.bind`) to the
+    batch's state, Jacobians and obstacle pairs, which the batch updates in
+    place, and to request buffers kept here: a step writes the requests and
+    runs the bound loop, for one row as for ``N``.
+
     Args:
         batch: the batch it will filter (its limits and ``dt`` configure the filter).
         options: keyword arguments of :class:`~rcc_gym.control.RccFilter`.
@@ -82,67 +87,70 @@ class RccCommand(BatchCommand):
     def __init__(self, batch: ArmBatch, **options: Any) -> None:
         self.filter = make_rcc_filter(batch, options)
         batch.require_pair_geometry()
+        self._bind(batch)
 
     def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
         """Joint commands (N, n) [rad/s] for validated actions (N, a), and the entries of :data:`FILTER_INFO_KEYS`."""
-        if batch.num_rows == 1:
-            v, one = self.command_one(batch, actions[0])
-            return v[None], {key: np.array([value]) for key, value in one.items()}
-        kin = batch.batch_kinematics
-        state = (batch.q, batch.v, batch.ee_jacobian, batch.ee_position, kin.forward)
-        res = self._filter(batch, actions, *state, kin.obstacles() if batch.num_pairs else None)
+        command = self._run(batch, actions).copy()
+        s = self.loop.summary
         info = {
-            "filter_p": res.p,
-            "filter_braking": res.braking.sum(axis=-1),
-            "filter_triggered": res.triggered.sum(axis=-1),
-            "filter_fallback": res.fallback,
-            "filter_incompatible": res.incompatible,
+            "filter_p": s[:, 0].copy(),
+            "filter_braking": s[:, 1].astype(np.int64),
+            "filter_triggered": s[:, 2].astype(np.int64),
+            "filter_fallback": s[:, 3] > 0.0,
+            "filter_incompatible": s[:, 4] > 0.0,
         }
-        return res.command, info
+        return command, info
 
     def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
-        """The command (n,) of a batch of one: the filter's one-state path, without the batch bookkeeping."""
-        kin, flt = batch.batch_kinematics, self.filter
-        q, v = batch.q[0], batch.v[0]
-        obstacles = kin.first_row_obstacles() if batch.num_pairs else None
-        if batch.action_type == "joint_velocity":
-            res = flt.joint_velocity_command(q, v, batch.joint_velocity_request(action), obstacles)
-        else:
-            jac, ee = batch.ee_jacobian[0], batch.ee_position[0]
-            if batch.action_type == "hybrid":
-                xdot, v_q = batch.hybrid_request(action, jac)
-                target = ee + xdot * batch.dt
-            else:
-                v_q, target = None, ee + batch.ee_velocity_request(action) * batch.dt
-            res = flt.operational_command(q, v, jac, target, kin.forward_first_row, obstacles, v_q)
-        info = {
-            "filter_p": res.p,
-            "filter_braking": res.braking,
-            "filter_triggered": res.triggered,
-            "filter_fallback": res.fallback,
-            "filter_incompatible": res.incompatible,
+        """The command (n,) of a batch of one, its info entries as Python scalars."""
+        command = self._run(batch, action[None])[0].copy()
+        p, braking, triggered, fallback, incompatible = self.loop.summary[0].tolist()
+        return command, {
+            "filter_p": p,
+            "filter_braking": int(braking),
+            "filter_triggered": int(triggered),
+            "filter_fallback": fallback > 0.0,
+            "filter_incompatible": incompatible > 0.0,
         }
-        return res.command, info
 
-    def _filter(
-        self,
-        batch: ArmBatch,
-        actions: FloatArray,
-        q: FloatArray,
-        v: FloatArray,
-        jacobian: FloatArray,
-        ee: FloatArray,
-        forward: Any,
-        obstacles: Obstacles | None,
-    ) -> FilterResult:
-        """The filter on one state or a batch of them (shapes (..., n)), for the batch's action type."""
-        flt = self.filter
+    def _bind(self, batch: ArmBatch) -> None:
+        """Bind the filter to ``batch``'s arrays and to this maker's request buffers."""
+        kin, big_n = batch.batch_kinematics, batch.num_rows
+        obstacles = kin.obstacles() if batch.num_pairs else None
+        self._batch = batch
         if batch.action_type == "joint_velocity":
-            return flt.joint_velocity(q, v, batch.joint_velocity_request(actions), obstacles)
-        if batch.action_type == "hybrid":
-            xdot, v_q = batch.hybrid_request(actions, jacobian)
-            return flt.operational(q, v, jacobian, ee + xdot * batch.dt, forward, obstacles, null_velocity=v_q)
-        return flt.operational(q, v, jacobian, ee + batch.ee_velocity_request(actions) * batch.dt, forward, obstacles)
+            self._request = np.zeros((big_n, batch.n))
+            self.loop = self.filter.bind(batch.q, batch.v, v_des=self._request, obstacles=obstacles)
+            return
+        self._request = np.zeros((big_n, batch.m))  # X_des
+        self._null = np.zeros((big_n, batch.n)) if batch.action_type == "hybrid" else None
+        self.loop = self.filter.bind(
+            batch.q, batch.v, jacobian=batch.ee_jacobian, target=self._request, forward=kin.forward,
+            obstacles=obstacles, null_velocity=self._null,
+        )  # fmt: skip
+
+    def _run(self, batch: ArmBatch, actions: FloatArray) -> FloatArray:
+        """Write the requests of validated actions (N, a) and run the bound filter: the commands (N, n), a buffer."""
+        if batch is not self._batch or self.loop is None:
+            self._bind(batch)
+        request = self._request
+        if batch.action_type == "joint_velocity":
+            request[:] = batch.joint_velocity_request(actions)
+        elif batch.action_type == "hybrid":
+            xdot, self._null[:] = batch.hybrid_request(actions, batch.ee_jacobian)
+            np.multiply(xdot, batch.dt, out=request)
+            request += batch.ee_position
+        else:
+            np.multiply(actions, batch.ee_speed, out=request)
+            request *= batch.dt
+            request += batch.ee_position
+        return self.loop()
+
+    def __getstate__(self) -> dict[str, Any]:
+        state = self.__dict__.copy()
+        state["loop"] = None  # it holds views of the batch's arrays, which pickle as copies: bound again
+        return state
 
 
 def make_command(name: str | None, batch: ArmBatch, options: dict[str, Any] | None = None) -> BatchCommand:
