@@ -20,7 +20,6 @@ from rcc_gym.control.displaced import displaced_velocity
 from rcc_gym.control.filter import (
     BOX_TOLERANCE,
     Constraints,
-    FilterCommand,
     FilterResult,
     RccFilter,
     saturated_velocity,
@@ -41,7 +40,6 @@ from rcc_gym.control.scaling import box_exceedance, displaced_command, exceedanc
 __all__ = [
     "BOX_TOLERANCE",
     "Constraints",
-    "FilterCommand",
     "FilterLoop",
     "FilterResult",
     "JointLimits",

@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal, NamedTuple
+from typing import TYPE_CHECKING, Literal
 
 import numba as nb
 import numpy as np
@@ -621,7 +621,6 @@ class RccFilter:
                 packed = np.array(flags, dtype=np.int64)
                 self._flags[pairs, operational] = packed, flags[_STOP], flags[_CHOICE] == _DAMPED_CENTRE
         self._joint_shape = (n,)
-        self._one_state: dict[int, tuple] = {}  # pairs -> work buffers of operational_command / joint_velocity_command
         self._no_jac, self._no_vec, self._no_reach = np.zeros((1, 0, n)), np.zeros((1, 0)), np.zeros((0, n))
         self._no_pairs = np.zeros((1, 0)), np.zeros((1, 0, 3)), np.zeros((1, 0, 3, n))  # one state, no obstacle
 
@@ -639,9 +638,8 @@ class RccFilter:
         obstacles: Obstacles | None,
         batch: tuple[int, ...],
         jacobian: FloatArray | None,
-        out: tuple | None = None,
     ) -> tuple:
-        """Run :func:`_prepare_batch` (steps 1-2) on the flattened batch, into ``out`` or new outputs."""
+        """Run :func:`_prepare_batch` (steps 1-2) on the flattened batch, into new outputs."""
         n = self._joint_shape[0]
         size = math.prod(batch)
         k = 0 if obstacles is None else obstacles.distance.shape[-1]
@@ -665,12 +663,9 @@ class RccFilter:
             distance = d_stop = np.empty((size, 0))
             normal, point_jac = np.empty((size, 0, 3)), np.empty((size, 0, 3, n))
         jac = _flat(jacobian, batch, size, 2) if damped else self._no_jac
-        if out is None:
-            reals = np.empty((7, size, n))
-            rows, row_limits = np.empty((size, k, n)), np.empty((size, k))
-            joint_flags, pair_flags = np.empty((3, size, n), dtype=bool), np.empty((4, size, k), dtype=bool)
-        else:
-            reals, rows, row_limits, joint_flags, pair_flags = out[:5]
+        reals = np.empty((7, size, n))
+        rows, row_limits = np.empty((size, k, n)), np.empty((size, k))
+        joint_flags, pair_flags = np.empty((3, size, n), dtype=bool), np.empty((4, size, k), dtype=bool)
         _prepare_batch(
             _flat(q, batch, size, 1), _flat(v_prev, batch, size, 1), self._lim, self._cfg, flags,
             normal, point_jac, distance, d_stop, reach, jac, reals, rows, row_limits, joint_flags, pair_flags,
@@ -805,71 +800,6 @@ class RccFilter:
             null_velocity=null_velocity,
         )  # fmt: skip
 
-    def operational_command(
-        self,
-        q: FloatArray,
-        v_prev: FloatArray,
-        jacobian: FloatArray,
-        target: FloatArray,
-        forward: Callable[[FloatArray], FloatArray],
-        obstacles: Obstacles | None = None,
-        null_velocity: FloatArray | None = None,
-    ) -> FilterCommand:
-        r""":meth:`operational` for one state, returning only the command and its summary.
-
-        The path of a control loop (and of the single env): the same compiled
-        steps, on work buffers this filter keeps between calls, without a
-        :class:`FilterResult`. Shapes: ``q``, ``v_prev`` (n,), ``jacobian``
-        (m, n), ``target`` (m,), ``null_velocity`` (n,), unbatched obstacles.
-        """
-        n = self.n
-        if q.shape != (n,) or v_prev.shape != (n,) or jacobian.shape[-1:] != (n,) or target.shape != jacobian.shape[:1]:
-            raise InvalidStateError(
-                f"one state: q, v_prev ({n},), jacobian (m, {n}), target (m,); got {q.shape}, {v_prev.shape}, "
-                f"{jacobian.shape}, {target.shape}"
-            )
-        out = self._one_state_outputs(obstacles)
-        reals = out[0]
-        flags = self._prepare(q, v_prev, obstacles, (), jacobian, out)[1]
-        x_b = forward(reals[_Q_B, 0])  # g(q_b)
-        z = self._no_vec
-        if null_velocity is not None:
-            if null_velocity.shape != (n,):
-                raise InvalidStateError(f"null_velocity must have shape ({n},), got {null_velocity.shape}")
-            z = (null_velocity - reals[_V_B0, 0])[None]  # counted from q_b
-        _operational_batch(
-            v_prev[None], self._lim, jacobian[None], target[None], np.asarray(x_b)[None], self._no_jac, self._no_vec, z,
-            self._cfg, flags, *out,
-        )  # fmt: skip
-        return _command_of(out)
-
-    def joint_velocity_command(
-        self, q: FloatArray, v_prev: FloatArray, v_des: FloatArray, obstacles: Obstacles | None = None
-    ) -> FilterCommand:
-        """:meth:`joint_velocity` for one state (n,), returning only the command and its summary."""
-        n = self.n
-        if q.shape != (n,) or v_prev.shape != (n,) or v_des.shape != (n,):
-            raise InvalidStateError(
-                f"one state: q, v_prev, v_des must have shape ({n},); got {q.shape}, {v_prev.shape}, {v_des.shape}"
-            )
-        out = self._one_state_outputs(obstacles)
-        flags = self._prepare(q, v_prev, obstacles, (), None, out)[1]
-        _joint_batch(v_des[None], self._cfg, flags, *out)
-        return _command_of(out)
-
-    def _one_state_outputs(self, obstacles: Obstacles | None) -> tuple:
-        """The work buffers of one state with ``k`` obstacle pairs, made on first use and kept."""
-        k = 0 if obstacles is None else obstacles.distance.shape[-1]
-        out = self._one_state.get(k)
-        if out is None:
-            n = self.n
-            out = (
-                np.empty((7, 1, n)), np.empty((1, k, n)), np.empty((1, k)), np.empty((3, 1, n), dtype=bool),
-                np.empty((4, 1, k), dtype=bool), np.empty((2, 1), dtype=bool), np.empty(1),
-            )  # fmt: skip
-            self._one_state[k] = out
-        return out
-
     # -- shapes -------------------------------------------------------------------------------------
 
     def _batch(
@@ -911,35 +841,6 @@ class RccFilter:
             raise InvalidStateError(
                 f"q and v_prev must have the same shape (..., {self.n}); got {q.shape} and {v_prev.shape}"
             )
-
-
-class FilterCommand(NamedTuple):
-    """The command of one state and its summary (see :meth:`RccFilter.operational_command`)."""
-
-    command: FloatArray
-    """``v(k)`` [rad/s], (n,), a new array."""
-    p: float
-    """The scaling factor (26), in [0, 1]."""
-    braking: int
-    """Joints braking by (17)."""
-    triggered: int
-    """Obstacle pairs whose stop test (16) fired."""
-    fallback: bool
-    """The command is the maximal deceleration (see :class:`FilterResult`)."""
-    incompatible: bool
-    """The command still breaks a row by more than :data:`BOX_TOLERANCE` (see :class:`FilterResult`)."""
-
-
-def _command_of(out: tuple) -> FilterCommand:
-    reals, _, _, joint_flags, pair_flags, state_flags, p = out
-    return FilterCommand(
-        reals[_COMMAND, 0].copy(),
-        float(p[0]),
-        int(np.count_nonzero(joint_flags[_BRAKING, 0])),
-        int(np.count_nonzero(pair_flags[_TRIGGERED, 0])),
-        bool(state_flags[_FALLBACK, 0]),
-        bool(state_flags[_INCOMPATIBLE, 0]),
-    )
 
 
 def _result(

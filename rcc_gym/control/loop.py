@@ -180,3 +180,18 @@ def _summarize(
         out[b, 2] = count
         out[b, 3] = 1.0 if state_flags[_FALLBACK, b] else 0.0
         out[b, 4] = 1.0 if state_flags[_INCOMPATIBLE, b] else 0.0
+
+
+@nb.njit(**JIT)
+def summary_columns(
+    summary: np.ndarray,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
+    """The columns of a :attr:`FilterLoop.summary` (B, 5) as new arrays: p (float), counts (int64), flags (bool)."""
+    big_b = summary.shape[0]
+    p, braking, triggered = np.empty(big_b), np.empty(big_b, np.int64), np.empty(big_b, np.int64)
+    fallback, incompatible = np.empty(big_b, np.bool_), np.empty(big_b, np.bool_)
+    for b in range(big_b):
+        p[b] = summary[b, 0]
+        braking[b], triggered[b] = int(summary[b, 1]), int(summary[b, 2])
+        fallback[b], incompatible[b] = summary[b, 3] > 0.0, summary[b, 4] > 0.0
+    return p, braking, triggered, fallback, incompatible

@@ -93,6 +93,30 @@ def _info_columns(
         out[2 + kinds, b] = t
 
 
+@nb.njit(cache=True, nogil=True)
+def _count_episode_steps(
+    elapsed: np.ndarray,
+    stepping: np.ndarray,
+    max_steps: int,
+    terminated: np.ndarray,
+    truncated: np.ndarray,
+    done: np.ndarray,
+) -> bool:  # pragma: no cover - compiled
+    """One more step on the stepping envs; ``truncated`` where one reaches ``max_steps`` (< 0: never), ``done``.
+
+    ``elapsed`` (N,) int64 is advanced in place; ``truncated`` and ``done =
+    terminated | truncated`` (N,) are written. Returns whether any env is done.
+    """
+    any_done = False
+    for i in range(elapsed.shape[0]):
+        if stepping[i]:
+            elapsed[i] += 1
+        truncated[i] = stepping[i] and max_steps >= 0 and elapsed[i] >= max_steps
+        done[i] = terminated[i] or truncated[i]
+        any_done |= done[i]
+    return any_done
+
+
 @dataclass(frozen=True)
 class StartPool:
     """Episodes that a reset replays with probability ``fraction`` (otherwise it draws a new one).
@@ -212,6 +236,7 @@ class ArmReachVectorEnv(VectorEnv):
         self.n, self.m = b.n, b.m
         self._elapsed = np.zeros(self.num_envs, dtype=np.int64)
         self._autoreset = np.zeros(self.num_envs, dtype=bool)
+        self._any_autoreset = False
         self._rngs: list[np.random.Generator | None] = [None] * self.num_envs
         self._rng_seeds: list[int | None] = [None] * self.num_envs
         self._has_reset = False
@@ -302,6 +327,7 @@ class ArmReachVectorEnv(VectorEnv):
         self.timings["kinematics"] += time.perf_counter() - start
         self._elapsed[envs] = 0
         self._autoreset[envs] = False
+        self._any_autoreset = bool(self._autoreset.any())
 
     def reset(self, *, seed: Seeds = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
         """Reset every env (or those of ``options["reset_mask"]``), as :meth:`SyncVectorEnv.reset`.
@@ -346,7 +372,7 @@ class ArmReachVectorEnv(VectorEnv):
             raise gym.error.ResetNeeded("Cannot call step() before reset()")
         b, big_n = self.batch, self.num_envs
         act = b.check_actions(actions, self.action_space.shape, "actions")
-        ended_before = bool(self._autoreset.any())
+        ended_before = self._any_autoreset
         if self.autoreset_mode == AutoresetMode.DISABLED and ended_before:
             ended = np.flatnonzero(self._autoreset).tolist()
             raise gym.error.ResetNeeded(
@@ -365,26 +391,20 @@ class ArmReachVectorEnv(VectorEnv):
         self.timings["filter"] += mid - start
         self.timings["steps"] += 1
 
-        if any_reset:
-            self._elapsed[stepping] += 1
-        else:
-            self._elapsed += 1
-        if self.max_episode_steps is None:
-            truncated = np.zeros(big_n, dtype=bool)
-        else:
-            truncated = self._elapsed >= self.max_episode_steps
-            if any_reset:
-                truncated &= stepping
+        truncated, done = np.empty((2, big_n), dtype=bool)
+        any_done = _count_episode_steps(
+            self._elapsed, stepping, -1 if self.max_episode_steps is None else self.max_episode_steps, terminated,
+            truncated, done,
+        )  # fmt: skip
         extra = filter_info
         if b.num_pairs:
             extra = {"min_obstacle_distance": b.min_obstacle_distance.copy()} | filter_info
-        done = terminated | truncated
 
         if any_reset:
             self._reset_envs(np.flatnonzero(resetting), [None] * int(resetting.sum()), {})
             distance = b.distances()
         everyone = self._everyone
-        if self.autoreset_mode == AutoresetMode.SAME_STEP and bool(done.any()):
+        if self.autoreset_mode == AutoresetMode.SAME_STEP and any_done:
             final_obs = b.observations()
             final_info = self._infos(done, costs, distance, extra)
             ended = np.flatnonzero(done)
@@ -404,7 +424,10 @@ class ArmReachVectorEnv(VectorEnv):
         else:
             obs = b.observations()
             infos = self._infos(everyone, costs, distance, extra, stepping)
-        self._autoreset = done if self.autoreset_mode != AutoresetMode.SAME_STEP else np.zeros(big_n, bool)
+        if self.autoreset_mode == AutoresetMode.SAME_STEP:
+            self._autoreset, self._any_autoreset = np.zeros(big_n, bool), False
+        else:
+            self._autoreset, self._any_autoreset = done, any_done
         return obs, rewards, terminated, truncated, infos
 
     # -- outputs -------------------------------------------------------------------

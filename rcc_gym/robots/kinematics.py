@@ -379,12 +379,13 @@ class BatchKinematics:
         """The views the refresh writes through, made once (and again after unpickling: a view pickles as a copy)."""
         data, site = self.data, self.kinematics.site
         self._row_views = (self.model, data, data.qpos[: self.n], data.site_xpos[site], self._site_pos, self._jac, site)
+        scratch = self._scratch
+        self._forward_views = (self.model, scratch, scratch.qpos[: self.n], scratch.site_xpos[site], self._fk)
         self._pair_row_views: list[list[tuple[int, int, np.ndarray]]] | None = None
-        self._first_row_obstacles: Obstacles | None = None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for name in ("_row_views", "_pair_row_views", "_first_row_obstacles"):
+        for name in ("_row_views", "_forward_views", "_pair_row_views"):
             del state[name]
         return state
 
@@ -442,13 +443,15 @@ class BatchKinematics:
 
     def forward(self, q: FloatArray) -> FloatArray:
         """End-effector task coordinates at other configurations ``q`` (N, n) [rad], (N, m) [m]."""
-        model, scratch, kinematics = self.model, self._scratch, mujoco.mj_kinematics
-        qpos, site_row, out = scratch.qpos[: self.n], scratch.site_xpos[self.kinematics.site], self._fk
+        model, scratch, qpos, site_row, out = self._forward_views
+        kinematics = mujoco.mj_kinematics
         for i in range(len(q)):
             qpos[:] = q[i]
             kinematics(model, scratch)
             out[i] = site_row
-        return out[: len(q), self._axes]
+        if self._axes_slice is not None:
+            return out[: len(q), self._axes_slice].copy()
+        return out[: len(q)][:, self._axes]
 
     def positions_at(self, q: FloatArray) -> FloatArray:
         """Positions [m] at configurations ``q`` (N, n) of the pairs' closest points A, shape (N, p, 3)."""
@@ -473,29 +476,6 @@ class BatchKinematics:
             self.positions_at,
             self.kinematics.reach,
         )
-
-    def first_row_obstacles(self) -> Obstacles:
-        """:meth:`obstacles` of row 0 alone, unbatched (shapes (p,), (p, 3), ...): views, built once."""
-        if self._first_row_obstacles is None:
-            self._first_row_obstacles = Obstacles(
-                self.distance[0],
-                self._normal[0],
-                self._pjac[0],
-                self._fromto[0, :, :3],
-                self._first_row_positions_at,
-                self.kinematics.reach,
-            )
-        return self._first_row_obstacles
-
-    def forward_first_row(self, q: FloatArray) -> FloatArray:
-        """:meth:`forward` of one configuration ``q`` (n,) [rad], (m,) [m]."""
-        self._scratch.qpos[: self.n] = q
-        mujoco.mj_kinematics(self.model, self._scratch)
-        row = self._scratch.site_xpos[self.kinematics.site]
-        return row[self._axes_slice].copy() if self._axes_slice is not None else row[self._axes]  # a copy
-
-    def _first_row_positions_at(self, q: FloatArray) -> FloatArray:
-        return self.positions_at(q[None])[0]
 
     def _pair_rows(self) -> list[list[tuple[int, int, np.ndarray]]]:
         """Per row and pair: the two geoms and the view of ``fromto`` that ``mj_geomDistance`` writes, made once."""

@@ -20,6 +20,7 @@ import numpy as np
 
 from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
+from rcc_gym.control.loop import summary_columns
 from rcc_gym.envs.arm_batch import ArmBatch
 from rcc_gym.errors import InvalidConfigError
 
@@ -92,15 +93,7 @@ class RccCommand(BatchCommand):
     def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
         """Joint commands (N, n) [rad/s] for validated actions (N, a), and the entries of :data:`FILTER_INFO_KEYS`."""
         command = self._run(batch, actions).copy()
-        s = self.loop.summary
-        info = {
-            "filter_p": s[:, 0].copy(),
-            "filter_braking": s[:, 1].astype(np.int64),
-            "filter_triggered": s[:, 2].astype(np.int64),
-            "filter_fallback": s[:, 3] > 0.0,
-            "filter_incompatible": s[:, 4] > 0.0,
-        }
-        return command, info
+        return command, dict(zip(FILTER_INFO_KEYS, summary_columns(self.loop.summary), strict=True))
 
     def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
         """The command (n,) of a batch of one, its info entries as Python scalars."""

@@ -366,7 +366,6 @@ def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> 
     )
     v_des = rng.normal(size=q.shape)
     whole_joint = filt.joint_velocity(q, v_prev, v_des)
-    kept = []
     for b in range(batch):
         one = filt.operational(
             q[b],
@@ -383,19 +382,35 @@ def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> 
         assert bool(whole.fallback[b]) == bool(one.fallback)
         one_joint = filt.joint_velocity(q[b], v_prev[b], v_des[b])
         np.testing.assert_array_equal(whole_joint.command[b], one_joint.command)
-        # the one-state path of control loops (kept work buffers, no FilterResult) gives the same
-        lean = filt.operational_command(
-            q[b], v_prev[b], jac[b], target[b], linear_forward(x0[b], jac[b]),
-            plane_obstacles(q[b], p0, jp, normal, offset[b]),
-        )  # fmt: skip
-        np.testing.assert_array_equal(lean.command, one.command)
-        assert (lean.p, lean.fallback, lean.incompatible) == (float(one.p), bool(one.fallback), bool(one.incompatible))
-        assert (lean.braking, lean.triggered) == (int(one.braking.sum()), int(one.triggered.sum()))
-        lean_joint = filt.joint_velocity_command(q[b], v_prev[b], v_des[b])
-        np.testing.assert_array_equal(lean_joint.command, one_joint.command)
-        kept.append(lean.command)
-    for b, command in enumerate(kept):  # each returned command is its own array, not a reused buffer
-        np.testing.assert_allclose(command, whole.command[b], rtol=1e-12, atol=1e-14)
+    # The filter bound to a loop's arrays (FilterLoop) gives the same, state by state, over a closed loop
+    # in which the arrays are updated in place, for both kinds of request.
+    obstacles = plane_obstacles(q, p0, jp, normal, offset)
+    q_l, v_l, jac_l, target_l, v_des_l = (np.ascontiguousarray(x, dtype=float) for x in (q, v_prev, jac, target, v_des))
+    pairs = Obstacles(
+        np.ascontiguousarray(obstacles.distance), np.ascontiguousarray(obstacles.normal),
+        np.ascontiguousarray(obstacles.jacobian), np.array(obstacles.point), obstacles.positions_at,
+    )  # fmt: skip
+    forward = linear_forward(x0, jac)
+    loop = filt.bind(q_l, v_l, jacobian=jac_l, target=target_l, forward=forward, obstacles=pairs)
+    joint_loop = filt.bind(q_l, v_l, v_des=v_des_l)
+    for step in range(5):
+        res = filt.operational(q_l.copy(), v_l.copy(), jac, target, forward, plane_obstacles(q_l, p0, jp, normal, offset))
+        res_joint = filt.joint_velocity(q_l.copy(), v_l.copy(), v_des)
+        command = loop()
+        np.testing.assert_array_equal(command, res.command)
+        summary = np.stack(
+            [res.p, res.braking.sum(-1), res.triggered.sum(-1), res.fallback, res.incompatible], axis=-1
+        ).astype(float)
+        np.testing.assert_array_equal(loop.summary, summary)
+        np.testing.assert_array_equal(joint_loop(), res_joint.command)
+        assert joint_loop.command is not loop.command
+        v_next = res.command.copy()
+        q_l += v_next * filt.dt  # the loop's arrays, updated in place
+        v_l[:] = v_next
+        moved = plane_obstacles(q_l, p0, jp, normal, offset)
+        pairs.distance[:], pairs.point[:] = moved.distance, moved.point
+        if step == 0:
+            assert res.triggered.any() and not res.fallback.all()  # the branches ran
     # The batch mixes the cases the loops of the filter branch on.
     assert whole.triggered.any() and not whole.triggered.all()
     assert not whole.fallback.all()  # robot 0 starts inside a wall: it may back out, no fallback needed
@@ -657,3 +672,35 @@ def test_valid_configuration_defaults() -> None:
     assert (filt.scheme, filt.displaced, filt.law, filt.variant) == ("displaced", "centre", "hierarchy", "U+")
     assert filt.position_form == "compatible"
     assert RccFilter(LIM2, 0.01, scheme="algorithm1").position_form == "intuitive"
+
+
+def test_bind_checks_its_arrays_once_with_clear_errors() -> None:
+    """bind() refuses what a loop could not update in place, naming the array and the shape it needs."""
+    lim = JointLimits.symmetric(position=[1.0] * 3, velocity=1.0, acceleration=5.0)
+    filt = RccFilter(lim, 0.01)
+    q, v = np.zeros((2, 3)), np.zeros((2, 3))
+    jac, target = np.zeros((2, 2, 3)), np.zeros((2, 2))
+
+    def forward(q_b: np.ndarray) -> np.ndarray:
+        return q_b[:, :2]
+
+    with pytest.raises(InvalidStateError, match=r"q must be a C-contiguous float64 array of shape \(B, 3\)"):
+        filt.bind(np.zeros((2, 4)), v, v_des=v.copy())
+    with pytest.raises(InvalidStateError, match="v_prev"):
+        filt.bind(q, np.zeros((2, 3), dtype=np.float32), v_des=v.copy())
+    with pytest.raises(InvalidStateError, match="v_des"):
+        filt.bind(q, v, v_des=np.zeros((6, 3))[::2])  # a strided view: not updated where the loop reads
+    with pytest.raises(InvalidStateError, match="target"):
+        filt.bind(q, v, jacobian=jac, target=np.zeros((2, 3)), forward=forward)
+    with pytest.raises(InvalidConfigError, match="forward"):
+        filt.bind(q, v, jacobian=jac, target=target)
+    with pytest.raises(InvalidConfigError, match="not both"):
+        filt.bind(q, v, jacobian=jac, target=target, forward=forward, v_des=v.copy())
+    with pytest.raises(InvalidConfigError, match="jacobian, target and forward"):
+        filt.bind(q, v)
+    loop = filt.bind(q, v, jacobian=jac, target=target, forward=forward)
+    target[:] = [[0.5, 0.0], [0.0, -0.5]]  # written in place after binding: the next call sees it
+    jac[:] = np.eye(2, 3)
+    command = loop()
+    assert command.shape == (2, 3) and np.all(np.sign(command[:, :2]) == np.sign(target))
+    assert loop.summary.shape == (2, 5) and np.all(loop.summary[:, 0] > 0.0)

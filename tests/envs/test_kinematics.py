@@ -6,7 +6,7 @@ import mujoco
 import numpy as np
 import pytest
 
-from rcc_gym.robots.kinematics import ArmKinematics
+from rcc_gym.robots.kinematics import ArmKinematics, BatchKinematics
 
 from .helpers import WALL_ID, make
 
@@ -227,3 +227,48 @@ def test_reach_bounds_the_distance_to_each_joint_axis(wall_kinematics: ArmKinema
                 along = rel @ data.xaxis[j]
                 distance = np.linalg.norm(rel - along[:, None] * data.xaxis[j], axis=1)
                 assert distance.max() <= kin.reach[i, j] + 1e-12
+
+
+def _mj_jac_of_pairs(kin: ArmKinematics, data: mujoco.MjData, points: np.ndarray) -> np.ndarray:
+    """MuJoCo's own ``mj_jac`` at each pair's closest point (needs ``mj_comPos``), the arm's columns."""
+    mujoco.mj_comPos(kin.model, data)
+    out = np.empty((len(kin.pairs), 3, kin.n))
+    full = np.zeros((3, kin.model.nv))
+    for i, (geom, _) in enumerate(kin.pairs):
+        mujoco.mj_jac(kin.model, data, full, None, points[i], kin.model.geom_bodyid[geom])
+        out[i] = full[:, : kin.n]
+    return out
+
+
+def test_compiled_pair_jacobians_equal_mujocos_mj_jac(wall_kinematics: ArmKinematics) -> None:
+    """The pairs' Jacobians (axis × (A − anchor) per hinge, one compiled pass) are MuJoCo's, single and batched."""
+    kin = wall_kinematics
+    data = mujoco.MjData(kin.model)
+    rng = np.random.default_rng(3)
+    qs = _random_configurations(kin, rng, 12)
+    for q in qs:
+        kin.update(data, q, jacobians=False)  # no mj_comPos: the compiled pass needs only mj_kinematics
+        obs = kin.obstacle_pairs(data)
+        np.testing.assert_allclose(obs.jacobian, _mj_jac_of_pairs(kin, data, obs.point), atol=1e-12, rtol=0.0)
+    batch = BatchKinematics(kin, len(qs), jacobian=False, pair_geometry=True)
+    batch.refresh(qs)
+    pairs = batch.obstacles()
+    for i, q in enumerate(qs):
+        kin.update(data, q, jacobians=False)
+        np.testing.assert_allclose(pairs.jacobian[i], _mj_jac_of_pairs(kin, data, pairs.point[i]), atol=1e-12)
+        np.testing.assert_allclose(pairs.positions_at(qs)[i], pairs.point[i], atol=1e-12)  # the body-frame points
+
+
+def test_compiled_pair_jacobians_equal_mj_jac_on_a_model_with_held_joints() -> None:
+    """The Franka of Gymnasium-Robotics' kitchen: finger and scene joints after the arm's seven, held at qpos0."""
+    from .test_third_party_arm import example
+
+    kw = example.franka_kwargs()
+    model = mujoco.MjModel.from_xml_path(kw["model_path"])
+    kin = ArmKinematics(model, kw["ee_site"], obstacle_geoms=("floor",), arm_joints=kw["arm_joints"])
+    assert kin.model.nv > kin.n and len(kin.pairs) > 0
+    data = mujoco.MjData(kin.model)
+    for q in _random_configurations(kin, np.random.default_rng(4), 6):
+        kin.update(data, q, jacobians=False)
+        obs = kin.obstacle_pairs(data)
+        np.testing.assert_allclose(obs.jacobian, _mj_jac_of_pairs(kin, data, obs.point), atol=1e-12, rtol=0.0)
