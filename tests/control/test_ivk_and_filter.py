@@ -394,7 +394,8 @@ def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> 
     loop = filt.bind(q_l, v_l, jacobian=jac_l, target=target_l, forward=forward, obstacles=pairs)
     joint_loop = filt.bind(q_l, v_l, v_des=v_des_l)
     for step in range(5):
-        res = filt.operational(q_l.copy(), v_l.copy(), jac, target, forward, plane_obstacles(q_l, p0, jp, normal, offset))
+        walls = plane_obstacles(q_l, p0, jp, normal, offset)
+        res = filt.operational(q_l.copy(), v_l.copy(), jac, target, forward, walls)
         res_joint = filt.joint_velocity(q_l.copy(), v_l.copy(), v_des)
         command = loop()
         np.testing.assert_array_equal(command, res.command)
