@@ -381,7 +381,7 @@ class BatchKinematics:
         self._row_views = (self.model, data, data.qpos[: self.n], data.site_xpos[site], self._site_pos, self._jac, site)
         scratch = self._scratch
         self._forward_views = (self.model, scratch, scratch.qpos[: self.n], scratch.site_xpos[site], self._fk)
-        self._pair_row_views: list[list[tuple[int, int, np.ndarray]]] | None = None
+        self._pair_row_views: list[tuple[list[tuple[int, int, np.ndarray]], np.ndarray, tuple]] | None = None
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
@@ -411,11 +411,7 @@ class BatchKinematics:
             mujoco.mj_geomDistance,
         )
         need_jac, need_pairs, pairs, dist = self._need_jac, self._need_pairs, self._pair_geoms, self.distance
-        if need_pairs:
-            xanchor, xaxis, xpos, xmat = data.xanchor, data.xaxis, data.xpos, data.xmat
-            pair_moves, bodies, centre = self._pair_moves, self._bodies, self._obstacle_centre
-            pair_rows = self._pair_rows()
-            fromto, pjac, normal, local = self._fromto, self._pjac, self._normal, self._local
+        pair_rows = self._pair_rows() if need_pairs else None
         for i in rows:
             qpos[:] = q[i]
             kinematics(model, data)
@@ -423,12 +419,10 @@ class BatchKinematics:
                 com_pos(model, data)
                 jac_site(model, data, jacs[i], None, site)
             site_pos[i] = site_row
-            if need_pairs:
-                d_i = dist[i]
-                d_i[:] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, f) for g, o, f in pair_rows[i]]
-                _pair_geometry_into(
-                    xanchor, xaxis, xpos, xmat, d_i, fromto[i], centre, bodies, pair_moves, pjac[i], normal[i], local[i]
-                )
+            if pair_rows is not None:
+                queries, d_i, geometry = pair_rows[i]
+                d_i[:] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, f) for g, o, f in queries]
+                _pair_geometry_into(*geometry)
             elif pairs:
                 dist[i] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, None) for g, o in pairs]
         axes = self._axes_slice  # a slice when the task axes are consecutive (a view, no index array)
@@ -477,10 +471,30 @@ class BatchKinematics:
             self.kinematics.reach,
         )
 
-    def _pair_rows(self) -> list[list[tuple[int, int, np.ndarray]]]:
-        """Per row and pair: the two geoms and the view of ``fromto`` that ``mj_geomDistance`` writes, made once."""
+    def _pair_rows(self) -> list[tuple[list[tuple[int, int, np.ndarray]], np.ndarray, tuple]]:
+        """Per row: the ``mj_geomDistance`` queries (geoms, ``fromto`` view), the distances, the geometry's arguments.
+
+        Views of this object's buffers and of ``data``'s arrays, made once.
+        """
         if self._pair_row_views is None:
+            data = self.data
+            shared = (data.xanchor, data.xaxis, data.xpos, data.xmat)
             self._pair_row_views = [
-                [(g, o, self._fromto[i, k]) for k, (g, o) in enumerate(self._pair_geoms)] for i in range(self.num_rows)
+                (
+                    [(g, o, self._fromto[i, k]) for k, (g, o) in enumerate(self._pair_geoms)],
+                    self.distance[i],
+                    (
+                        *shared,
+                        self.distance[i],
+                        self._fromto[i],
+                        self._obstacle_centre,
+                        self._bodies,
+                        self._pair_moves,
+                        self._pjac[i],
+                        self._normal[i],
+                        self._local[i],
+                    ),
+                )  # fmt: skip
+                for i in range(self.num_rows)
             ]
         return self._pair_row_views
