@@ -14,7 +14,8 @@
     Python loop of N single filtered envs (N <= 256) and against the floor: the
     bare MuJoCo calls the step needs (``mj_kinematics`` + ``mj_comPos`` +
     ``mj_jacSite`` at ``q``, ``mj_kinematics`` at ``q_b``, and for the wall
-    ``mj_geomDistance`` + ``mj_jac`` per pair), looped over N ``MjData`` (N <=
+    ``mj_geomDistance`` per pair; the pairs' Jacobians are not MuJoCo calls:
+    one compiled pass over the joint axes), looped over N ``MjData`` (N <=
     1024: one ``MjData`` holds ~0.5 MB) and over the one ``MjData`` that the
     batched env uses;
 (d) memory of the batched env (N = 1024): RSS and traced allocations after 1e4
@@ -258,14 +259,12 @@ def _floor(env_id: str, n: int, datas: int, rng: np.random.Generator) -> Callabl
     scratch = mujoco.MjData(model)
     scratch_qpos = scratch.qpos[: arm.n]
     jac = np.zeros((n, 3, model.nv))
-    pairs = [(int(g), int(o), int(model.geom_bodyid[g])) for g, o in kin.pairs]
+    pairs = [(int(g), int(o)) for g, o in kin.pairs]
     fromto = np.zeros((n, len(pairs), 6))
-    pjac = np.zeros((n, len(pairs), 3, model.nv))
     site = kin.site
     kinematics, com_pos, jac_site = mujoco.mj_kinematics, mujoco.mj_comPos, mujoco.mj_jacSite
-    geom_distance, mj_jac = mujoco.mj_geomDistance, mujoco.mj_jac
-    views = [[(g, o, body, fromto[i, k], fromto[i, k, :3], pjac[i, k]) for k, (g, o, body) in enumerate(pairs)]
-             for i in range(n)]  # fmt: skip
+    geom_distance = mujoco.mj_geomDistance
+    views = [[(g, o, fromto[i, k]) for k, (g, o) in enumerate(pairs)] for i in range(n)]
 
     def run() -> int:
         for i in range(n):
@@ -274,9 +273,8 @@ def _floor(env_id: str, n: int, datas: int, rng: np.random.Generator) -> Callabl
             kinematics(model, data)
             com_pos(model, data)
             jac_site(model, data, jac[i], None, site)
-            for g, o, body, ft, point, pj in views[i]:
+            for g, o, ft in views[i]:
                 geom_distance(model, data, g, o, DISTANCE_HORIZON, ft)
-                mj_jac(model, data, pj, None, point, body)
             scratch_qpos[:] = q_b[i]
             kinematics(model, scratch)
         return n
