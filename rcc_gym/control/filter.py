@@ -35,7 +35,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numba as nb
 import numpy as np
@@ -769,36 +769,23 @@ class RccFilter:
 
     # -- one state, for control loops -----------------------------------------------------------
 
-    def bind(
-        self,
-        q: FloatArray,
-        v_prev: FloatArray,
-        *,
-        jacobian: FloatArray | None = None,
-        target: FloatArray | None = None,
-        forward: Callable[[FloatArray], FloatArray] | None = None,
-        v_des: FloatArray | None = None,
-        obstacles: Obstacles | None = None,
-        null_velocity: FloatArray | None = None,
-    ) -> FilterLoop:
+    def bind(self, q: FloatArray, v_prev: FloatArray, **arrays: Any) -> FilterLoop:
         r"""The filter bound to a control loop's arrays, which the loop updates in place every period.
 
-        Give ``jacobian`` (B, m, n), ``target`` (B, m) and ``forward``
-        (``q_b`` (B, n) -> ``X(q_b)`` (B, m)) for operational requests, as
-        :meth:`operational` takes them (``null_velocity`` (B, n) optional), or
-        ``v_des`` (B, n) for joint-velocity requests, as :meth:`joint_velocity`;
-        ``q``, ``v_prev`` (B, n); ``obstacles`` with arrays of leading size B.
-        Every array must be C-contiguous float64 (checked here, once). Each call
-        of the returned :class:`~rcc_gym.control.loop.FilterLoop` returns the
-        commands (B, n) [rad/s] of what the arrays hold then, with no
-        allocation and no checks: the lean path of a control loop.
+        ``arrays`` are the keyword arguments of
+        :class:`~rcc_gym.control.loop.FilterLoop`: ``jacobian`` (B, m, n),
+        ``target`` (B, m) and ``forward`` (``q_b`` (B, n) -> ``X(q_b)`` (B, m))
+        for operational requests, as :meth:`operational` takes them
+        (``null_velocity`` (B, n) optional), or ``v_des`` (B, n) for
+        joint-velocity requests, as :meth:`joint_velocity`; ``obstacles`` with
+        arrays of leading size B. ``q``, ``v_prev`` (B, n). Every array must be
+        C-contiguous float64 (checked here, once). Each call of the returned
+        loop returns the commands (B, n) [rad/s] of what the arrays hold then,
+        with no allocation and no checks: the lean path of a control loop.
         """
         from rcc_gym.control.loop import FilterLoop
 
-        return FilterLoop(
-            self, q, v_prev, jacobian=jacobian, target=target, forward=forward, v_des=v_des, obstacles=obstacles,
-            null_velocity=null_velocity,
-        )  # fmt: skip
+        return FilterLoop(self, q, v_prev, **arrays)
 
     # -- shapes -------------------------------------------------------------------------------------
 
