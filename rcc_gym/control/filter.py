@@ -121,6 +121,8 @@ _COMPATIBLE, _PLUS, _DISPLACED, _STOP, _CHOICE, _PASSIVE, _SNS, _GRADED = range(
 _NO_STOP, _PAPER, _BOUND = 0, 1, 2
 _CENTRE, _MAX_DECELERATION, _DAMPED_CENTRE = 0, 1, 2
 # Outputs, per state: reals (7, n), joint flags (3, n), pair flags (4, k), state flags (2,).
+OUTPUTS = ("reals", "rows", "row_limits", "joint_flags", "pair_flags", "state_flags", "p")
+"""The outputs of steps 3-4, one tuple in this order for the compiled loops (shapes: :func:`_operational_batch`)."""
 _LOWER, _UPPER, _V_DEC, _V_B0, _Q_B, _COMMAND, _V_B = range(7)
 _BRAKING, _PASSIVE_J, _ACTIVE_J = range(3)
 _TRIGGERED, _INSIDE, _PASSIVE_O, _ACTIVE_O = range(4)
@@ -234,13 +236,7 @@ def _finish(
     v_b: np.ndarray,
     ex: np.ndarray,
     room: np.ndarray,
-    reals: np.ndarray,
-    rows: np.ndarray,
-    row_limits: np.ndarray,
-    joint_flags: np.ndarray,
-    pair_flags: np.ndarray,
-    state_flags: np.ndarray,
-    p_out: np.ndarray,
+    out: tuple,
     displaced: bool,
     tol: float,
 ) -> None:  # pragma: no cover - compiled
@@ -249,8 +245,9 @@ def _finish(
     The fallback to ``v_dec`` (not in the paper, see ``FilterResult``): an
     empty box, or an obstacle row already violated at ``q_b`` (``L_b < -tol``).
     ``incompatible``: the command still breaks a row by more than ``tol``, or a
-    link is inside its obstacle.
+    link is inside its obstacle. ``out``: the outputs, in the order of :data:`OUTPUTS`.
     """
+    reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out = out
     lower, upper, v_b0, v_dec = reals[_LOWER, b], reals[_UPPER, b], reals[_V_B0, b], reals[_V_DEC, b]
     command, active_j = reals[_COMMAND, b], joint_flags[_ACTIVE_J, b]
     inside, active_o = pair_flags[_INSIDE, b], pair_flags[_ACTIVE_O, b]
@@ -291,13 +288,7 @@ def _operational_batch(
     null: np.ndarray,
     cfg: np.ndarray,
     flags: np.ndarray,
-    reals: np.ndarray,
-    rows: np.ndarray,
-    row_limits: np.ndarray,
-    joint_flags: np.ndarray,
-    pair_flags: np.ndarray,
-    state_flags: np.ndarray,
-    p_out: np.ndarray,
+    out: tuple,
 ) -> int:  # pragma: no cover - compiled
     r"""Steps 3-4 for a batch of operational requests; writes the outputs, returns the most iterations.
 
@@ -315,8 +306,9 @@ def _operational_batch(
     ``xdot2`` (B, m2) (``m2 = 0``: no second task, leading size 1 allowed);
     ``null`` (B, n) or (1, 0); the rest as :func:`_prepare_batch` left them.
     Writes ``reals[_COMMAND]``, ``reals[_V_B]``, the passive and active flags,
-    ``state_flags`` and ``p_out`` (B,).
+    ``state_flags`` and ``p_out`` (B,); ``out`` holds them in the order of :data:`OUTPUTS`.
     """
+    reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out = out
     big_b, m, n = jac.shape
     k, m2 = rows.shape[1], jac2.shape[1]
     h, dt, ex_max, lam2, tol = cfg[_H], cfg[_DT], cfg[_EX_MAX], cfg[_LAM2], cfg[_TOL]
@@ -396,7 +388,7 @@ def _operational_batch(
             )
             exceedances_into(v_b, up, down, rows[b], room, ex)
         most = max(most, it)
-        _finish(b, v_b, ex, room, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out, displaced, tol)
+        _finish(b, v_b, ex, room, out, displaced, tol)
     return most
 
 
@@ -405,13 +397,7 @@ def _joint_batch(
     v_des: np.ndarray,
     cfg: np.ndarray,
     flags: np.ndarray,
-    reals: np.ndarray,
-    rows: np.ndarray,
-    row_limits: np.ndarray,
-    joint_flags: np.ndarray,
-    pair_flags: np.ndarray,
-    state_flags: np.ndarray,
-    p_out: np.ndarray,
+    out: tuple,
 ) -> None:  # pragma: no cover - compiled
     r"""Steps 3-4 for a batch of joint-velocity requests ``v_des`` (B, n) (see :meth:`RccFilter.joint_velocity`).
 
@@ -419,6 +405,7 @@ def _joint_batch(
     an admissible request (``p = 1``, no fallback) comes back bit for bit
     (``v_b0 + (v_des - v_b0)`` may round). Arguments as :func:`_operational_batch`.
     """
+    reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out = out
     big_b, n = v_des.shape
     k = rows.shape[1]
     displaced, tol = flags[_DISPLACED] != 0, cfg[_TOL]
@@ -433,7 +420,7 @@ def _joint_batch(
         exceedances_into(v_b, up, down, rows[b], room, ex)
         joint_flags[_PASSIVE_J, b] = False
         pair_flags[_PASSIVE_O, b] = False
-        _finish(b, v_b, ex, room, reals, rows, row_limits, joint_flags, pair_flags, state_flags, p_out, displaced, tol)
+        _finish(b, v_b, ex, room, out, displaced, tol)
         if p_out[b] == 1.0 and not state_flags[_FALLBACK, b]:
             reals[_COMMAND, b] = v_des[b]
 
@@ -741,8 +728,8 @@ class RccFilter:
         state_flags, p = np.empty((2, size), dtype=bool), np.empty(size)
         iterations = _operational_batch(
             _flat(v_prev, batch, size, 1), self._lim, _flat(jacobian, batch, size, 2), _flat(target, batch, size, 1),
-            _flat(np.asarray(x_b), batch, size, 1), j2, x2, z, self._cfg, flags, reals, rows, row_limits, joint_flags,
-            pair_flags, state_flags, p,
+            _flat(np.asarray(x_b), batch, size, 1), j2, x2, z, self._cfg, flags,
+            (reals, rows, row_limits, joint_flags, pair_flags, state_flags, p),
         )  # fmt: skip
         return _result(batch, reals, joint_flags, pair_flags, state_flags, p, iterations)
 
@@ -762,9 +749,11 @@ class RccFilter:
         size, flags, reals, rows, row_limits, joint_flags, pair_flags = self._prepare(q, v_prev, obstacles, batch, None)
         state_flags, p = np.empty((2, size), dtype=bool), np.empty(size)
         _joint_batch(
-            _flat(v_des, batch, size, 1), self._cfg, flags, reals, rows, row_limits, joint_flags, pair_flags,
-            state_flags, p,
-        )  # fmt: skip
+            _flat(v_des, batch, size, 1),
+            self._cfg,
+            flags,
+            (reals, rows, row_limits, joint_flags, pair_flags, state_flags, p),
+        )
         return _result(batch, reals, joint_flags, pair_flags, state_flags, p, 1)
 
     # -- one state, for control loops -----------------------------------------------------------

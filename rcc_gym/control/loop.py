@@ -123,10 +123,10 @@ class FilterLoop:
                 z = self._z = np.empty((big_b, n))
             self._step_args = (
                 v_prev, flt._lim, jacobian, target, self._x_b, flt._no_jac, flt._no_vec, z, flt._cfg, flags,
-                *outputs, state_flags, p,
+                (*outputs, state_flags, p),
             )  # fmt: skip
         else:
-            self._step_args = (v_des, flt._cfg, flags, *outputs, state_flags, p)
+            self._step_args = (v_des, flt._cfg, flags, (*outputs, state_flags, p))
         self._operational = operational
         self.command = reals[law._COMMAND]
         self.summary = np.zeros((big_b, len(SUMMARY)))
