@@ -26,7 +26,7 @@ from rcc_gym.control.filter import (
 )
 from rcc_gym.control.ivk import normalised_weights, null_space_velocity, prioritized_ivk, weighted_pinv, weighted_solve
 from rcc_gym.control.limits import JointLimits
-from rcc_gym.control.loop import SUMMARY, FilterLoop
+from rcc_gym.control.loop import FilterLoop
 from rcc_gym.control.obstacles import (
     Obstacles,
     brake_bounds,
@@ -45,7 +45,6 @@ __all__ = [
     "JointLimits",
     "Obstacles",
     "RccFilter",
-    "SUMMARY",
     "acceleration_bounds",
     "box_exceedance",
     "brake_bounds",

@@ -33,9 +33,6 @@ from rcc_gym.errors import InvalidConfigError, InvalidStateError
 if TYPE_CHECKING:
     from rcc_gym.control.filter import RccFilter
 
-SUMMARY = ("p", "braking", "triggered", "fallback", "incompatible")
-"""The columns of :attr:`FilterLoop.summary`, per state."""
-
 
 class FilterLoop:
     r"""An :class:`~rcc_gym.control.RccFilter` bound to state buffers (built by :meth:`RccFilter.bind`).
@@ -44,12 +41,12 @@ class FilterLoop:
     arrays hold at that moment and returns :attr:`command`, (B, n) [rad/s],
     a buffer overwritten by the next call.
 
-    Attributes:
+    Attributes (buffers, overwritten by each call):
         command: ``v(k)`` of each state, (B, n) [rad/s].
-        summary: per state, the columns of :data:`SUMMARY`: the scaling factor
-            (26), the number of joints braking by (17), of obstacle pairs whose
-            stop test (16) fired, and the fallback and incompatible flags (1.0
-            or 0.0) of :class:`~rcc_gym.control.filter.FilterResult`, (B, 5).
+        p: the scaling factor (26), (B,).
+        braking: the number of joints braking by (17), (B,) int64.
+        triggered: the number of obstacle pairs whose stop test (16) fired, (B,) int64.
+        fallback, incompatible: the flags of :class:`~rcc_gym.control.filter.FilterResult`, (B,) bool.
     """
 
     def __init__(
@@ -129,11 +126,13 @@ class FilterLoop:
             self._step_args = (v_des, flt._cfg, flags, (*outputs, state_flags, p))
         self._operational = operational
         self.command = reals[law._COMMAND]
-        self.summary = np.zeros((big_b, len(SUMMARY)))
-        self._summary_args = (p, joint_flags[law._BRAKING], pair_flags[law._TRIGGERED], state_flags, self.summary)
+        self.p, self.fallback, self.incompatible = p, state_flags[_FALLBACK], state_flags[_INCOMPATIBLE]
+        self._counts = np.zeros((2, big_b), dtype=np.int64)
+        self.braking, self.triggered = self._counts
+        self._count_args = (joint_flags[law._BRAKING], pair_flags[law._TRIGGERED], self._counts)
 
     def __call__(self) -> FloatArray:
-        """The commands (B, n) [rad/s] of the states the bound arrays hold now (see :attr:`summary`)."""
+        """The commands (B, n) [rad/s] of the states the bound arrays hold now (and the other attributes)."""
         if self._paper_stop:  # (15) needs the positions of the closest points at q_stop: MuJoCo's, outside
             self._d_stop[:] = paper_stop_distance(
                 self._obstacles, self._q, self._v_prev, self._filter.limits, self._filter.dt
@@ -146,7 +145,7 @@ class FilterLoop:
             law._operational_batch(*self._step_args)  # steps 3-4
         else:
             law._joint_batch(*self._step_args)
-        _summarize(*self._summary_args)
+        _count_flags(*self._count_args)
         return self.command
 
 
@@ -164,34 +163,14 @@ def _check(name: str, x: object, shape: tuple[int | None, ...] | None, n: int | 
 
 
 @nb.njit(**JIT)
-def _summarize(
-    p: np.ndarray, braking: np.ndarray, triggered: np.ndarray, state_flags: np.ndarray, out: np.ndarray
-) -> None:  # pragma: no cover - compiled
-    """:data:`SUMMARY` of each state into ``out`` (B, 5)."""
-    for b in range(p.size):
-        out[b, 0] = p[b]
+def _count_flags(braking: np.ndarray, triggered: np.ndarray, counts: np.ndarray) -> None:  # pragma: no cover
+    """Per state, the braking joints (B, n) and the triggered pairs (B, k) into ``counts`` (2, B)."""
+    for b in range(braking.shape[0]):
         count = 0
         for i in range(braking.shape[1]):
             count += braking[b, i]
-        out[b, 1] = count
+        counts[0, b] = count
         count = 0
         for g in range(triggered.shape[1]):
             count += triggered[b, g]
-        out[b, 2] = count
-        out[b, 3] = 1.0 if state_flags[_FALLBACK, b] else 0.0
-        out[b, 4] = 1.0 if state_flags[_INCOMPATIBLE, b] else 0.0
-
-
-@nb.njit(**JIT)
-def summary_columns(
-    summary: np.ndarray,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:  # pragma: no cover - compiled
-    """The columns of a :attr:`FilterLoop.summary` (B, 5) as new arrays: p (float), counts (int64), flags (bool)."""
-    big_b = summary.shape[0]
-    p, braking, triggered = np.empty(big_b), np.empty(big_b, np.int64), np.empty(big_b, np.int64)
-    fallback, incompatible = np.empty(big_b, np.bool_), np.empty(big_b, np.bool_)
-    for b in range(big_b):
-        p[b] = summary[b, 0]
-        braking[b], triggered[b] = int(summary[b, 1]), int(summary[b, 2])
-        fallback[b], incompatible[b] = summary[b, 3] > 0.0, summary[b, 4] > 0.0
-    return p, braking, triggered, fallback, incompatible
+        counts[1, b] = count

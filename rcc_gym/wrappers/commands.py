@@ -20,7 +20,6 @@ import numpy as np
 
 from rcc_gym.control import RccFilter
 from rcc_gym.control.limits import FloatArray
-from rcc_gym.control.loop import summary_columns
 from rcc_gym.envs.arm_batch import ArmBatch
 from rcc_gym.errors import InvalidConfigError
 
@@ -93,18 +92,25 @@ class RccCommand(BatchCommand):
     def command(self, batch: ArmBatch, actions: FloatArray) -> tuple[FloatArray, dict[str, np.ndarray]]:
         """Joint commands (N, n) [rad/s] for validated actions (N, a), and the entries of :data:`FILTER_INFO_KEYS`."""
         command = self._run(batch, actions).copy()
-        return command, dict(zip(FILTER_INFO_KEYS, summary_columns(self.loop.summary), strict=True))
+        loop = self.loop
+        return command, {
+            "filter_p": loop.p.copy(),
+            "filter_braking": loop.braking.copy(),
+            "filter_triggered": loop.triggered.copy(),
+            "filter_fallback": loop.fallback.copy(),
+            "filter_incompatible": loop.incompatible.copy(),
+        }
 
     def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
         """The command (n,) of a batch of one, its info entries as Python scalars."""
         command = self._run(batch, action[None])[0].copy()
-        p, braking, triggered, fallback, incompatible = self.loop.summary[0].tolist()
+        loop = self.loop
         return command, {
-            "filter_p": p,
-            "filter_braking": int(braking),
-            "filter_triggered": int(triggered),
-            "filter_fallback": fallback > 0.0,
-            "filter_incompatible": incompatible > 0.0,
+            "filter_p": loop.p[0].item(),
+            "filter_braking": loop.braking[0].item(),
+            "filter_triggered": loop.triggered[0].item(),
+            "filter_fallback": loop.fallback[0].item(),
+            "filter_incompatible": loop.incompatible[0].item(),
         }
 
     def _bind(self, batch: ArmBatch) -> None:

@@ -399,10 +399,11 @@ def test_batch_equals_elementwise(displaced: str, law: str, redundancy: str) -> 
         res_joint = filt.joint_velocity(q_l.copy(), v_l.copy(), v_des)
         command = loop()
         np.testing.assert_array_equal(command, res.command)
-        summary = np.stack(
-            [res.p, res.braking.sum(-1), res.triggered.sum(-1), res.fallback, res.incompatible], axis=-1
-        ).astype(float)
-        np.testing.assert_array_equal(loop.summary, summary)
+        np.testing.assert_array_equal(loop.p, res.p)
+        np.testing.assert_array_equal(loop.braking, res.braking.sum(-1))
+        np.testing.assert_array_equal(loop.triggered, res.triggered.sum(-1))
+        np.testing.assert_array_equal(loop.fallback, res.fallback)
+        np.testing.assert_array_equal(loop.incompatible, res.incompatible)
         np.testing.assert_array_equal(joint_loop(), res_joint.command)
         assert joint_loop.command is not loop.command
         v_next = res.command.copy()
@@ -704,4 +705,4 @@ def test_bind_checks_its_arrays_once_with_clear_errors() -> None:
     jac[:] = np.eye(2, 3)
     command = loop()
     assert command.shape == (2, 3) and np.all(np.sign(command[:, :2]) == np.sign(target))
-    assert loop.summary.shape == (2, 5) and np.all(loop.summary[:, 0] > 0.0)
+    assert loop.p.shape == loop.braking.shape == loop.fallback.shape == (2,) and np.all(loop.p > 0.0)
