@@ -42,6 +42,7 @@ import numpy as np
 
 from rcc_gym.control._jit import JIT, guvectorize
 from rcc_gym.control.bounds import PositionForm, UVariant, joint_interval, max_deceleration_of
+from rcc_gym.control.box_lsq import least_squares_in_box
 from rcc_gym.control.displaced import (
     DISPLACED_CHOICES,
     SELF_MOTION_DAMPING,
@@ -69,7 +70,9 @@ from rcc_gym.errors import InvalidConfigError, InvalidStateError
 
 Scheme = Literal["displaced", "algorithm1"]
 Law = Literal["hierarchy", "passive"]
-Redundancy = Literal["scaling", "sns", "sns_full"]
+Redundancy = Literal["scaling", "sns", "sns_full", "lsq"]
+REDUNDANCY_CHOICES: tuple[str, ...] = ("scaling", "sns", "sns_full", "lsq")
+"""The ``redundancy`` options, in the order of their flag value in the compiled loops."""
 Braking = Literal["pin", "graded"]
 
 BOX_TOLERANCE = 1e-9
@@ -113,10 +116,11 @@ def saturated_velocity(error: FloatArray, h: float, dt: float) -> FloatArray:
 # -- the compiled loops: their packed arguments -------------------------------------------------------
 
 # cfg (float64): the filter's numbers; flags (int64): its choices for this call.
-_DT, _ENVELOPE, _LAM2_CENTRE, _BETA, _H, _EX_MAX, _LAM2, _TOL = range(8)
+_DT, _ENVELOPE, _LAM2_CENTRE, _BETA, _H, _EX_MAX, _LAM2, _TOL, _LSQ_DAMPING = range(9)
 _COMPATIBLE, _PLUS, _DISPLACED, _STOP, _CHOICE, _PASSIVE, _SNS, _GRADED = range(8)
 _NO_STOP, _PAPER, _BOUND = 0, 1, 2
 _CENTRE, _MAX_DECELERATION, _DAMPED_CENTRE = 0, 1, 2
+_SCALING, _SNS_RANGE, _SNS_FULL, _LSQ = range(4)  # flags[_SNS]: the index in REDUNDANCY_CHOICES
 # Outputs, per state: reals (7, n), joint flags (3, n), pair flags (4, k), state flags (2,).
 _LOWER, _UPPER, _V_DEC, _V_B0, _Q_B, _COMMAND, _V_B = range(7)
 _BRAKING, _PASSIVE_J, _ACTIVE_J = range(3)
@@ -317,7 +321,8 @@ def _operational_batch(
     big_b, m, n = jac.shape
     k, m2 = rows.shape[1], jac2.shape[1]
     h, dt, ex_max, lam2, tol = cfg[_H], cfg[_DT], cfg[_EX_MAX], cfg[_LAM2], cfg[_TOL]
-    displaced, passive, sns = flags[_DISPLACED] != 0, flags[_PASSIVE] != 0, flags[_SNS] != 0
+    displaced, passive = flags[_DISPLACED] != 0, flags[_PASSIVE] != 0
+    sns = flags[_SNS] == _SNS_RANGE or flags[_SNS] == _SNS_FULL
     has_null = null.shape[1] > 0
     lower, upper, v_b0 = reals[_LOWER], reals[_UPPER], reals[_V_B0]
     a = np.empty((k + m + m2, n))
@@ -329,6 +334,7 @@ def _operational_batch(
     gram = np.empty((k + m + m2, k + m + m2 + 1))  # scratch of the solves
     work, rhs, free = np.empty((8, n)), np.empty(2 * (k + m + m2)), np.empty(n, dtype=np.bool_)
     range_up, range_down = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    state = np.empty(n, dtype=np.int64)
     most = 1
     for b in range(big_b):
         v_b = reals[_V_B, b]
@@ -382,10 +388,13 @@ def _operational_batch(
                     wp[i] = 0.0 if pj[i] else w[i]
                 prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, z, v_b, gram)
                 exceedances_into(v_b, up, down, rows[b], room, ex)
-        if sns and displaced and scale_factor_of(ex) < 1.0:  # redistribute over the joints with room
+        if flags[_SNS] == _LSQ and displaced and scale_factor_of(ex) < 1.0:  # the task as well as the rooms allow
+            least_squares_in_box(a, xd, starts, w, lam2, cfg[_LSQ_DAMPING], z, up, down, v_b, gram, work, rhs, state)
+            exceedances_into(v_b, up, down, rows[b], room, ex)
+        elif sns and displaced and scale_factor_of(ex) < 1.0:  # redistribute over the joints with room
             weights = wp if it > 1 else w
             for i in range(n):  # which side of each interval is a range bound, not the acceleration (8)
-                full = flags[_SNS] == 2  # "sns_full": every bound saturates
+                full = flags[_SNS] == _SNS_FULL  # "sns_full": every bound saturates
                 range_up[i] = full or upper[b, i] < v_prev[b, i] + lim[5, i] * dt - tol
                 range_down[i] = full or lower[b, i] > v_prev[b, i] + lim[4, i] * dt + tol
             saturate_in_null_space(
@@ -460,7 +469,9 @@ class FilterResult:
         v_b: the IVK solution from ``q_b`` before scaling, (..., n).
         p: the scaling factor (26), in [0, 1], shape (...,). With
             ``redundancy="sns"`` it scales the SNS increment ``v_b``, whose
-            own task scale is inside it: 1 whenever SNS found room.
+            own task scale is inside it: 1 whenever SNS found room; with
+            ``"lsq"`` it scales the least-squares increment (1 unless an
+            obstacle row caps it).
         braking: joints forced to brake by (17), (..., n).
         triggered: obstacle pairs whose stop test (16) fired, (..., m).
         passive_joints, passive_obstacles: rows avoided passively, (..., n), (..., m).
@@ -540,7 +551,15 @@ class RccFilter:
             a range bound (position, velocity, braking) and scales the task
             when the acceleration bound (8) holds it; ``"sns_full"``
             saturates at the acceleration bound too, as the published
-            method does with its one interval per joint.
+            method does with its one interval per joint; ``"lsq"`` (this
+            package's) replaces a ``v_b`` that does not fit by the bounded
+            least squares of the task in the rooms, which may leave the task
+            direction (see :mod:`rcc_gym.control.box_lsq`).
+        lsq_damping: ``μ >= 0`` [m²/rad²] of ``redundancy="lsq"``: the damping
+            ``μ·(1 - p)`` added to the IVK's ``λ²`` in the least squares, ``p``
+            the paper's scale of ``v_b`` on the box rows; it keeps joints that
+            add little to the task off their acceleration bounds when the
+            request is far beyond the box (unused by the other options).
         braking: with ``stop_test="bound"``, ``"pin"`` (a braking joint gets
             ``v_dec`` exactly) or ``"graded"`` (the widest speed cap under which
             the travel bound still fits, pinned when none does; this
@@ -564,6 +583,7 @@ class RccFilter:
         stop_test: StopTest = "paper",
         redundancy: Redundancy = "scaling",
         braking: Braking = "pin",
+        lsq_damping: float = 0.2,
     ) -> None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
@@ -572,7 +592,7 @@ class RccFilter:
         _check_choice("law", law, ("hierarchy", "passive"))
         _check_choice("variant", variant, ("U+", "U"))
         _check_choice("stop_test", stop_test, ("paper", "bound"))
-        _check_choice("redundancy", redundancy, ("scaling", "sns", "sns_full"))
+        _check_choice("redundancy", redundancy, REDUNDANCY_CHOICES)
         _check_choice("braking", braking, ("pin", "graded"))
         if position_form is None:
             position_form = "intuitive" if scheme == "algorithm1" else "compatible"
@@ -582,6 +602,7 @@ class RccFilter:
         self.ex_max = _check_positive("ex_max", ex_max)
         self.damping = _check_positive("damping", damping)  # > 0: the solves must stay regular
         self.envelope = _check_positive("envelope", envelope, allow_zero=True)
+        self.lsq_damping = _check_positive("lsq_damping", lsq_damping, allow_zero=True)
         self.limits = limits
         self.scheme: Scheme = scheme
         self.displaced: DisplacedChoice = displaced
@@ -597,7 +618,8 @@ class RccFilter:
         """What the compiled loops read, built once: limits as rows, numbers, choices, empty stand-ins."""
         lim, n = self.limits, self.limits.n
         self._lim = np.stack([lim.q_min, lim.q_max, lim.v_min, lim.v_max, lim.a_min, lim.a_max])
-        cfg = np.empty(8)
+        cfg = np.empty(9)
+        cfg[_LSQ_DAMPING] = self.lsq_damping
         cfg[[_DT, _ENVELOPE, _H, _EX_MAX, _TOL]] = self.dt, self.envelope, self.h, self.ex_max, BOX_TOLERANCE
         cfg[_LAM2_CENTRE], cfg[_LAM2], cfg[_BETA] = self.damping**2, self.damping * self.damping, SELF_MOTION_DAMPING
         self._cfg = cfg
@@ -605,7 +627,7 @@ class RccFilter:
         stop = (_PAPER if self.stop_test == "paper" else _BOUND) if displaced else _NO_STOP
         choice = {"centre": _CENTRE, "max_deceleration": _MAX_DECELERATION, "damped_centre": _DAMPED_CENTRE}
         base = [self.position_form == "compatible", self.variant == "U+", displaced, 0, 0, self.law == "passive"]
-        base += [("scaling", "sns", "sns_full").index(self.redundancy), self.braking == "graded"]
+        base += [REDUNDANCY_CHOICES.index(self.redundancy), self.braking == "graded"]
         self._flags: dict[tuple[bool, bool], tuple[np.ndarray, int, bool]] = {}  # (pairs?, operational?) -> flags
         for pairs in (False, True):
             for operational in (False, True):
