@@ -60,13 +60,14 @@ ROBOT = {"RCC-3R-Reach-v0": "3r", "RCC-7R-Reach-v0": "7r", "RCC-7R-Wall-v0": "7r
 OPTIONS: dict[str, dict[str, Any]] = {
     "sns": {"redundancy": "sns"},
     "sns_full": {"redundancy": "sns_full"},
+    "lsq": {"redundancy": "lsq"},
     "graded": {"braking": "graded"},
     "damped": {"displaced": "damped_centre"},
 }
 """This package's filter options (rows ``rcc paper + NAME + ...``, on top of the paper's)."""
 
 COMBINATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
-    "reach": (("sns",), ("sns_full",), ("damped",), ("sns", "damped")),
+    "reach": (("sns",), ("sns_full",), ("lsq",), ("damped",), ("sns", "damped")),
     "wall": (
         ("sns",),
         ("sns_full",),
@@ -75,6 +76,7 @@ COMBINATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
         ("graded", "damped"),
         ("sns", "graded", "damped"),
         ("sns_full", "graded", "damped"),
+        ("lsq", "graded", "damped"),
     ),
 }
 """The combinations of :data:`OPTIONS` measured: the braking option only matters with obstacles."""

@@ -31,7 +31,7 @@ TOL = 1e-9
 
 DISPLACED = ("centre", "max_deceleration", "damped_centre")
 LAWS = ("hierarchy", "passive")
-REDUNDANCY = ("scaling", "sns")
+REDUNDANCY = ("scaling", "sns", "lsq")
 BRAKING = ("pin", "graded")
 
 # -- helpers --------------------------------------------------------------------------------

@@ -413,7 +413,7 @@ def test_joint_velocity_against_the_qp(seed: int, n: int, displaced: str, stop_t
     n=st.integers(2, 7),
     displaced=st.sampled_from(DISPLACED),
     law=st.sampled_from(LAWS),
-    redundancy=st.sampled_from(("scaling", "sns")),
+    redundancy=st.sampled_from(("scaling", "sns", "lsq")),
     braking=st.sampled_from(("pin", "graded")),
 )
 def test_operational_command_is_feasible_for_the_qp(

@@ -70,6 +70,7 @@ def test_filter_keeps_every_limit(env_id: str, action_type: str, operator: str) 
 FILTER_VARIANTS = {
     "scaling": {"redundancy": "scaling", "braking": "pin", "displaced": "centre"},
     "sns_full": {"redundancy": "sns_full", "braking": "graded", "displaced": "damped_centre"},
+    "lsq": {"redundancy": "lsq", "braking": "graded", "displaced": "damped_centre"},
 }
 """Filter options other than the ids' defaults: the paper's scaling and braking, and every option of this package on."""
 
