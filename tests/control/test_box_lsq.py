@@ -87,7 +87,9 @@ def test_task_error_is_no_larger_than_sns_or_the_paper(seed: int, n: int, m: int
     sns = ivk.copy()
     starts = np.array([0, 0, m, m])
     g, work, rhs, free = np.empty((m, m + 1)), np.empty((8, n)), np.empty(2 * m), np.empty(n, bool)
-    saturate_in_null_space(jac, xdot.copy(), starts, w, LAM2, np.empty(0), up, down, range_up, range_down, sns, g, work, rhs, free)  # fmt: skip
+    saturate_in_null_space(
+        jac, xdot.copy(), starts, w, LAM2, np.empty(0), up, down, range_up, range_down, sns, g, work, rhs, free
+    )
     v, _ = _solve(jac, xdot, w, LAM2, up, down)
     error = np.sum((jac @ v - xdot) ** 2)
     for other in (sns, paper):
