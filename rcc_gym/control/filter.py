@@ -389,7 +389,10 @@ def _operational_batch(
                 prioritized(a[: kp + m + m2], xd[: kp + m + m2], starts, wp, lam2, z, v_b, gram)
                 exceedances_into(v_b, up, down, rows[b], room, ex)
         if flags[_SNS] == _LSQ and displaced and scale_factor_of(ex) < 1.0:  # the task as well as the rooms allow
-            least_squares_in_box(a, xd, starts, w, lam2, cfg[_LSQ_DAMPING], z, up, down, v_b, gram, work, rhs, state)
+            weights = wp if it > 1 else w  # a joint frozen by passive avoidance stays at q_b
+            least_squares_in_box(
+                a, xd, starts, weights, lam2, cfg[_LSQ_DAMPING], z, up, down, v_b, gram, work, rhs, state
+            )
             exceedances_into(v_b, up, down, rows[b], room, ex)
         elif sns and displaced and scale_factor_of(ex) < 1.0:  # redistribute over the joints with room
             weights = wp if it > 1 else w
