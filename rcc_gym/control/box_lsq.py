@@ -193,9 +193,9 @@ def box_scale_of(v: np.ndarray, up: np.ndarray, down: np.ndarray) -> float:  # p
     p = 1.0
     for i in range(v.size):
         if v[i] > up[i]:
-            p = min(p, max(up[i], 0.0) / v[i])
+            p = min(p, max(up[i], 0.0) / v[i]) if v[i] > 0.0 else 0.0  # up < 0: no p fits (rounding)
         elif v[i] < down[i]:
-            p = min(p, min(down[i], 0.0) / v[i])
+            p = min(p, min(down[i], 0.0) / v[i]) if v[i] < 0.0 else 0.0
     return p
 
 

@@ -203,3 +203,16 @@ def test_lsq_is_continuous_across_the_edge_of_the_box() -> None:
     assert (p == 1.0).any() and (p < 0.5).any()  # the sweep crosses the edge
     assert largest_step("lsq") < 0.006  # [rad/s] per step of the sweep
     assert largest_step("sns_full") > 0.006  # the control: SNS at every bound jumps from one set to another
+
+
+def test_rooms_without_zero_give_no_increment() -> None:
+    """``q_b`` outside its box (a state set from outside, rounding): ``v_b = 0``, the filter's fallback decides."""
+    jac, xdot, w = np.array([[1.0, 0.5, 0.2]]), np.array([2.0]), np.ones(3)
+    up, down = np.array([-0.1, 1.0, 1.0]), np.array([-0.3, -1.0, -1.0])  # joint 0's room excludes 0
+    assert box_scale_of(np.array([0.0, 2.0, 0.0]), up, down) == 0.0  # no scale fits, and no division by zero
+    v = np.array([0.0, 2.0, 0.0])
+    least_squares_in_box(
+        jac, xdot, np.array([0, 0, 1, 1]), w, LAM2, 0.2, np.empty(0), up, down, v, np.empty((1, 2)),
+        np.empty((8, 3)), np.empty(2), np.empty(3, np.int64),
+    )  # fmt: skip
+    np.testing.assert_array_equal(v, 0.0)
