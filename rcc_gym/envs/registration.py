@@ -33,12 +33,11 @@ PAPER_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
 """Options of :class:`~rcc_gym.wrappers.SafetyFilter` per arm: the paper's simulations."""
 
 IMPROVED_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
-    # 3R (one redundant degree): the bounded least squares of the task in the box, so that the end effector
-    # slides along a joint pinned at its limit instead of stalling (docs/control_law.md)
+    # the reach arms: the bounded least squares of the task in the box, so that the end effector slides
+    # along a joint pinned at its limit instead of stalling, and follows a moving target closely
+    # (docs/control_law.md, docs/task_quality.md)
     "3r": {"redundancy": "lsq"},
-    # saturation in the null space at range bounds: a joint pinned at its limit hands its share of the task
-    # to the others instead of scaling the whole task down (docs/control_law.md)
-    "7r": {"redundancy": "sns"},
+    "7r": {"redundancy": "lsq"},
     # the wall: a speed cap instead of a pin when the stop bound fires, saturation in the null space, and
     # the centre moved against the self-motion rather than the maximal deceleration (docs/control_law.md)
     "7r_wall": {"braking": "graded", "redundancy": "sns_full", "displaced": "damped_centre"},

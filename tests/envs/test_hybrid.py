@@ -69,7 +69,7 @@ def test_hybrid_actions_hold_both_interfaces_and_the_joint_part_gets_out_of_a_po
             assert info["cost"] == 0.0
         final[part] = (info["distance"], arm.q.copy())
     distance, q = final["end_effector"]
-    assert distance > 0.05 and q[0] > lim.q_max[0] - 0.02  # stopped by the base joint's limit
+    assert distance > 1.5 * arm.success_radius and q[0] > lim.q_max[0] - 0.02  # stopped by the base joint's limit
     assert final["joints"][0] < 0.02
 
 
