@@ -19,7 +19,10 @@
     1024: one ``MjData`` holds ~0.5 MB) and over the one ``MjData`` that the
     batched env uses;
 (d) memory of the batched env (N = 1024): RSS and traced allocations after 1e4
-    env steps and after 1e6 (1e5 with ``--quick``).
+    env steps and after 1e6 (1e5 with ``--quick``);
+(e) the batched reach envs at N = 1024 with their default redundancy
+    resolution and with ``redundancy="sns"``, interleaved: what the default
+    law's work costs.
 
 Every rate is the median of interleaved repeats (A B C A B C ...), so that the
 load of a shared machine hits all variants alike; compare ratios, not absolute
@@ -69,6 +72,8 @@ def _rate(fn: Callable[[], int], seconds: float, min_calls: int = 3) -> float:
 
 def _interleaved(variants: dict[str, Callable[[], int]], seconds: float, repeats: int) -> dict[str, dict[str, float]]:
     rates: dict[str, list[float]] = {k: [] for k in variants}
+    for fn in variants.values():  # a first call outside the timing: compilations, caches
+        fn()
     for _ in range(repeats):
         for key, fn in variants.items():
             rates[key].append(_rate(fn, seconds))
@@ -317,6 +322,28 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
     return out
 
 
+# -- (e) what the default redundancy resolution costs in a batch ------------------------------------
+
+
+def redundancy_cost(ids: tuple[str, ...], n: int, seconds: float, repeats: int) -> dict[str, Any]:
+    """The batched env at N = ``n`` with its default filter and with ``redundancy="sns"``, interleaved."""
+    out: dict[str, Any] = {}
+    rng = np.random.default_rng(0)
+    for env_id in ids:
+        default, run_default = _batched(env_id, n, rng)
+        sns, run_sns = _batched(env_id, n, rng, filter_kwargs={"redundancy": "sns"})
+        rates = _interleaved({"default": run_default, "sns": run_sns}, seconds, repeats)
+        out[env_id] = {
+            "N": n,
+            "default_redundancy": default.unwrapped.filter.redundancy,
+            **{f"{k}_env_steps_per_s": v for k, v in rates.items()},
+            "default_over_sns_time": rates["sns"]["median"] / rates["default"]["median"],
+        }
+        default.close()
+        sns.close()
+    return out
+
+
 # -- (d) memory -----------------------------------------------------------------------------------
 
 
@@ -411,6 +438,15 @@ def markdown(results: dict[str, Any]) -> str:
                 f"| {r['batched_over_floor_1_data']:.2f} | {over_n} "
                 f"| {r['batched_filter_us_per_env_step']:.2f} | {r['batched_kinematics_us_per_env_step']:.2f} |"
             )
+    if "redundancy" in results:
+        lines += ["", "### (e) the default redundancy against `redundancy='sns'`, batched, env-steps/s", ""]
+        lines += ["| id | N | default | its redundancy | sns | step time, default / sns |"]
+        lines += ["|---|---:|---:|---|---:|---:|"]
+        for env_id, r in results["redundancy"].items():
+            lines.append(
+                f"| {env_id} | {r['N']} | {r['default_env_steps_per_s']['median']:,.0f} | {r['default_redundancy']} "
+                f"| {r['sns_env_steps_per_s']['median']:,.0f} | {r['default_over_sns_time']:.2f} |"
+            )
     m = results["memory"]
     keys = [k for k in m if k.startswith("after_")]
     lines += ["", f"### (d) memory, batched RCC-7R-Reach-v0, N = {m['N']}", ""]
@@ -488,6 +524,8 @@ def main(argv: list[str] | None = None) -> dict[str, Any]:
     print("(c) batched", f"[{time.perf_counter() - start:.0f} s]", flush=True)
     ids = ("RCC-7R-Reach-v0", WALL) if quick else IDS
     results["batched"] = batched_rates(ids, NS, seconds, repeats)
+    print("(e) the default redundancy against sns, N = 1024", f"[{time.perf_counter() - start:.0f} s]", flush=True)
+    results["redundancy"] = redundancy_cost(("RCC-3R-Reach-v0", "RCC-7R-Reach-v0"), 1024, seconds, repeats)
     results["seconds"] = time.perf_counter() - start
     results["machine"]["load_average_at_end"] = os.getloadavg()
     args.out.parent.mkdir(parents=True, exist_ok=True)
