@@ -795,7 +795,7 @@ class RccFilter:
         arrays of leading size B. ``q``, ``v_prev`` (B, n). Every array must be
         C-contiguous float64 (checked here, once). Each call of the returned
         loop returns the commands (B, n) [rad/s] of what the arrays hold then,
-        with no allocation and no checks: the lean path of a control loop.
+        into buffers it keeps, with no checks: the lean path of a control loop.
         """
         from rcc_gym.control.loop import FilterLoop
 

@@ -167,9 +167,7 @@ class ArmBatch:
         self.num_pairs = len(self.kinematics.pairs)
 
         big_n, n = self.num_rows, self.n
-        self.q = np.zeros((big_n, n))
-        self.v = np.zeros((big_n, n))
-        self.target = np.zeros((big_n, self.m))
+        self._q, self._v, self._target = np.zeros((big_n, n)), np.zeros((big_n, n)), np.zeros((big_n, self.m))
         self.target_configuration = np.full((big_n, n), np.nan)
         """The configuration [rad] each row's target was drawn from; NaN rows for targets given from outside."""
         self.totals = np.zeros((big_n, len(COST_KINDS)))
@@ -188,6 +186,35 @@ class ArmBatch:
         """Each row's smallest link/obstacle distance [m] after the last step, (N,) (inf without obstacles)."""
         self._record = _StepRecord(len(COST_KINDS))
         self.refresh()
+
+    # -- the state: arrays kept for the batch's life, which the filters bind to ----------------------
+
+    @property
+    def q(self) -> FloatArray:
+        """Joint positions [rad], (N, n): the batch's own array, updated in place (assigning copies into it)."""
+        return self._q
+
+    @q.setter
+    def q(self, value: FloatArray) -> None:
+        self._q[:] = value
+
+    @property
+    def v(self) -> FloatArray:
+        """Joint velocities, the last commands [rad/s], (N, n): updated in place (assigning copies into it)."""
+        return self._v
+
+    @v.setter
+    def v(self, value: FloatArray) -> None:
+        self._v[:] = value
+
+    @property
+    def target(self) -> FloatArray:
+        """Targets [m], (N, m): updated in place (assigning copies into it)."""
+        return self._target
+
+    @target.setter
+    def target(self, value: FloatArray) -> None:
+        self._target[:] = value
 
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box | gym_spaces.Dict]:
         r"""The action space (float32 in [-1, 1]) and observation space of one row.

@@ -258,13 +258,13 @@ class ArmReachVectorEnv(VectorEnv):
 
     @property
     def target(self) -> FloatArray:
-        """Targets [m] of every env, (N, m)."""
-        return self.batch.target
+        """Targets [m] of every env, (N, m) (a copy)."""
+        return self.batch.target.copy()
 
     @property
     def target_configuration(self) -> FloatArray:
-        """The configurations [rad] the targets were drawn from, (N, n) (NaN rows: given targets)."""
-        return self.batch.target_configuration
+        """The configurations [rad] the targets were drawn from, (N, n) (NaN rows: given targets; a copy)."""
+        return self.batch.target_configuration.copy()
 
     @property
     def limits(self) -> JointLimits:

@@ -415,8 +415,9 @@ class BatchKinematics:
         for i in rows:
             qpos[:] = q[i]
             kinematics(model, data)
-            if need_jac:
+            if need_jac or pair_rows is not None:  # what mj_jac needs: data is left usable for it
                 com_pos(model, data)
+            if need_jac:
                 jac_site(model, data, jacs[i], None, site)
             site_pos[i] = site_row
             if pair_rows is not None:

@@ -202,7 +202,7 @@ def test_infeasible_second_task_is_met_in_least_squares_below_the_first() -> Non
     with_secondary=st.booleans(),
     redundancy=st.sampled_from(REDUNDANCY),
 )
-def test_operational_command_satisfies_every_row(
+def test_operational_request_satisfies_every_row(
     seed: int, n: int, dt: float, displaced: str, law: str, with_secondary: bool, redundancy: str
 ) -> None:
     """Closed loop, 16 random linear robots x 40 steps: command in the box, p in [0, 1]."""

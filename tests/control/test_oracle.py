@@ -416,7 +416,7 @@ def test_joint_velocity_against_the_qp(seed: int, n: int, displaced: str, stop_t
     redundancy=st.sampled_from(("scaling", "sns", "lsq")),
     braking=st.sampled_from(("pin", "graded")),
 )
-def test_operational_command_is_feasible_for_the_qp(
+def test_operational_request_is_feasible_for_the_qp(
     seed: int, n: int, displaced: str, law: str, redundancy: str, braking: str
 ) -> None:
     """The filter's command is a feasible point of the QP's rows whenever it reports no fallback."""

@@ -139,3 +139,27 @@ def test_pickle_round_trip_steps_identically(env_id: str, safety_filter: str | N
     q = env.unwrapped.q.copy()
     clone.step(np.ones(env.action_space.shape, np.float32))
     np.testing.assert_array_equal(env.unwrapped.q, q)
+
+
+@pytest.mark.parametrize("env_id", ["RCC-7R-Reach-v0", "RCC-7R-Wall-v0"])
+def test_vector_env_pickle_round_trip_steps_identically(env_id: str) -> None:
+    """A pickled batched env (its filter bound to the batch's arrays) is bound again to its own copies."""
+    venv = gym.make_vec(env_id, 3, vectorization_mode="vector_entry_point", max_episode_steps=7)
+    venv.reset(seed=2)
+    rng = np.random.default_rng(2)
+    for _ in range(5):
+        venv.step(rng.uniform(-1.0, 1.0, venv.action_space.shape).astype(np.float32))
+    clone = pickle.loads(pickle.dumps(venv))
+    q = venv.unwrapped.q
+    for _ in range(12):  # across an autoreset
+        actions = rng.uniform(-1.0, 1.0, venv.action_space.shape).astype(np.float32)
+        first, second = clone.step(actions), venv.step(actions)
+        for a, b in zip(first[:4], second[:4], strict=True):
+            assert a.tobytes() == b.tobytes()
+        assert first[4].keys() == second[4].keys()
+        for key in first[4]:
+            np.testing.assert_array_equal(first[4][key], second[4][key])
+        assert not np.array_equal(venv.unwrapped.q, q)  # the original moves...
+    moved = venv.unwrapped.q
+    clone.step(np.ones(venv.action_space.shape, np.float32))
+    np.testing.assert_array_equal(venv.unwrapped.q, moved)  # ...and stepping the copy does not move it

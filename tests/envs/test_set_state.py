@@ -151,3 +151,18 @@ def test_target_configuration_is_where_the_target_came_from(env_id: str) -> None
     assert arm.target_configuration is None
     env.reset(seed=3, options={"target": arm.target})
     assert arm.target_configuration is None
+
+
+def test_assigning_the_batch_state_writes_into_the_arrays_the_filter_reads() -> None:
+    """``batch.q = ...`` copies into the batch's own array: the filter, bound to it, sees the new state."""
+    env = make("RCC-3R-Reach-v0")
+    env.reset(seed=0)
+    batch = env.unwrapped.batch
+    held = batch.q
+    batch.q = np.tile(batch.limits.q_max - 1e-3, (1, 1))  # at rest next to the upper limits
+    batch.v = np.zeros((1, batch.n))
+    batch.refresh()
+    assert batch.q is held
+    for _ in range(20):
+        *_, info = env.step(np.ones(env.action_space.shape, np.float32))
+        assert info["cost"] == 0.0
