@@ -272,3 +272,23 @@ def test_compiled_pair_jacobians_equal_mj_jac_on_a_model_with_held_joints() -> N
         kin.update(data, q, jacobians=False)
         obs = kin.obstacle_pairs(data)
         np.testing.assert_allclose(obs.jacobian, _mj_jac_of_pairs(kin, data, obs.point), atol=1e-12, rtol=0.0)
+
+
+@pytest.mark.parametrize("safety_filter", ["qp", "rcc", None])
+def test_env_obstacle_pairs_are_those_of_the_state_for_every_action_type(safety_filter: str | None) -> None:
+    """``env.obstacle_pairs()`` (what the QP baseline reads) has the Jacobians of the current state.
+
+    A joint-velocity env computes no end-effector Jacobian, so nothing else refreshes what ``mj_jac``
+    would need; the pairs' Jacobians must not depend on it.
+    """
+    env = make(WALL_ID, safety_filter=safety_filter, action_type="joint_velocity")
+    env.reset(seed=4)
+    rng = np.random.default_rng(4)
+    for _ in range(40):
+        env.step(rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32))
+    arm = env.unwrapped
+    obs = arm.obstacle_pairs()
+    data = mujoco.MjData(arm.model)
+    arm.kinematics.update(data, arm.q)
+    np.testing.assert_allclose(obs.jacobian, _mj_jac_of_pairs(arm.kinematics, data, obs.point), atol=1e-12)
+    np.testing.assert_allclose(obs.distance, arm.kinematics.distances(data), atol=1e-12)
