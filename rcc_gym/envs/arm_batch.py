@@ -56,6 +56,18 @@ RAW_DAMPING = 1e-3
 """Damping ``λ`` [m] of the raw arm's pseudo-inverse ``Jᵀ(JJᵀ + λ²I)⁻¹``."""
 
 
+def _kept(name: str, doc: str) -> property:
+    """A state array the batch keeps for its life, updated in place: reading gives it, assigning copies into it."""
+
+    def get(self: ArmBatch) -> FloatArray:
+        return getattr(self, name)
+
+    def put(self: ArmBatch, value: FloatArray) -> None:
+        getattr(self, name)[:] = value
+
+    return property(get, put, doc=f"{doc} The batch's own array, updated in place; assigning copies into it.")
+
+
 class _StepRecord:
     """The kept outputs of :meth:`ArmBatch.execute_one`: the distance and the costs in one buffer, the reward."""
 
@@ -189,32 +201,9 @@ class ArmBatch:
 
     # -- the state: arrays kept for the batch's life, which the filters bind to ----------------------
 
-    @property
-    def q(self) -> FloatArray:
-        """Joint positions [rad], (N, n): the batch's own array, updated in place (assigning copies into it)."""
-        return self._q
-
-    @q.setter
-    def q(self, value: FloatArray) -> None:
-        self._q[:] = value
-
-    @property
-    def v(self) -> FloatArray:
-        """Joint velocities, the last commands [rad/s], (N, n): updated in place (assigning copies into it)."""
-        return self._v
-
-    @v.setter
-    def v(self, value: FloatArray) -> None:
-        self._v[:] = value
-
-    @property
-    def target(self) -> FloatArray:
-        """Targets [m], (N, m): updated in place (assigning copies into it)."""
-        return self._target
-
-    @target.setter
-    def target(self, value: FloatArray) -> None:
-        self._target[:] = value
+    q = _kept("_q", "Joint positions [rad], (N, n).")
+    v = _kept("_v", "Joint velocities, the last commands [rad/s], (N, n).")
+    target = _kept("_target", "Targets [m], (N, m).")
 
     def spaces(self) -> tuple[gym_spaces.Box, gym_spaces.Box | gym_spaces.Dict]:
         r"""The action space (float32 in [-1, 1]) and observation space of one row.
@@ -247,7 +236,7 @@ class ArmBatch:
 
     def refresh(self, rows: np.ndarray | range | None = None) -> None:
         """Recompute the kinematics of the given rows (all by default) at their ``q``."""
-        self.batch_kinematics.refresh(self.q, rows)
+        self.batch_kinematics.refresh(self._q, rows)
 
     @property
     def ee_position(self) -> FloatArray:
@@ -263,7 +252,7 @@ class ArmBatch:
         """Distance [m] from each row's end effector to its target, (N,)."""
         out = np.empty(self.num_rows)
         _distance_and_collision(
-            self.batch_kinematics.ee_position, self.target, _NO_PAIRS, 0.0, self._everyone, out, None
+            self.batch_kinematics.ee_position, self._target, _NO_PAIRS, 0.0, self._everyone, out, None
         )
         return out
 
@@ -333,11 +322,11 @@ class ArmBatch:
         costs = np.zeros((self.num_rows, len(COST_KINDS)))
         stepping = self._everyone if everyone else rows
         progress = self._integrate(command, stepping, costs)
-        self.batch_kinematics.refresh(self.q, self._all if everyone else np.flatnonzero(rows))
+        self.batch_kinematics.refresh(self._q, self._all if everyone else np.flatnonzero(rows))
         kin = self.batch_kinematics
         distance, reward = np.empty((2, self.num_rows))
         _account(
-            kin.ee_position, self.target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
+            kin.ee_position, self._target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
             self.totals, self.min_obstacle_distance,
         )  # fmt: skip
         if progress is not None:
@@ -355,10 +344,10 @@ class ArmBatch:
         """
         rec = self._record
         progress = self._integrate(command[None], self._everyone, rec.costs)
-        self.batch_kinematics.refresh(self.q, self._all)
+        self.batch_kinematics.refresh(self._q, self._all)
         kin = self.batch_kinematics
         _account(
-            kin.ee_position, self.target, kin.distance, self._reward_settings, self._everyone, rec.distance,
+            kin.ee_position, self._target, kin.distance, self._reward_settings, self._everyone, rec.distance,
             rec.costs, rec.reward, self.totals, self.min_obstacle_distance,
         )  # fmt: skip
         reward = rec.reward[0]
@@ -373,12 +362,12 @@ class ArmBatch:
         A non-finite command on a stepping row raises InvalidActionError before anything changes.
         """
         if self.joint_shaping:  # the step's progress toward q*; NaN rows (targets given from outside) have none
-            before = np.linalg.norm(self.q - self.target_configuration, axis=-1)
-        if not _integrate_and_check(self.q, self.v, command, self._bounds, self._slack, self.dt, stepping, costs):
+            before = np.linalg.norm(self._q - self.target_configuration, axis=-1)
+        if not _integrate_and_check(self._q, self._v, command, self._bounds, self._slack, self.dt, stepping, costs):
             bad = np.flatnonzero(stepping & ~np.isfinite(command).all(axis=-1)).tolist()
             raise InvalidActionError(f"joint command must be finite; rows {bad} are not")
         if self.joint_shaping:
-            return before - np.linalg.norm(self.q - self.target_configuration, axis=-1)
+            return before - np.linalg.norm(self._q - self.target_configuration, axis=-1)
         return None
 
     def observations(self) -> np.ndarray | dict[str, np.ndarray]:
@@ -389,14 +378,14 @@ class ArmBatch:
         ``desired_goal`` (N, m) float64.
         """
         obs = np.empty((self.num_rows, self.obs_bound.size), dtype=np.float32)
-        _observe(self.q, self.v, self.batch_kinematics.ee_position, self.target, self.obs_bound, obs)
+        _observe(self._q, self._v, self.batch_kinematics.ee_position, self._target, self.obs_bound, obs)
         if self.observation_type == "flat":
             return obs
         bound = OBS_BOUNDS[2]
         return {
             "observation": obs[:, : 2 * self.n].copy(),
             "achieved_goal": np.clip(self.batch_kinematics.ee_position, -bound, bound),
-            "desired_goal": np.clip(self.target, -bound, bound),
+            "desired_goal": np.clip(self._target, -bound, bound),
         }
 
     def compute_reward(self, achieved_goal: Any, desired_goal: Any) -> FloatArray:
@@ -436,9 +425,9 @@ class ArmBatch:
         v: FloatArray | None = None,
     ) -> None:
         """Start new episodes in ``rows`` (int indices): state, target, zero totals; kinematics refreshed."""
-        self.q[rows] = q
-        self.v[rows] = 0.0 if v is None else v
-        self.target[rows] = target
+        self._q[rows] = q
+        self._v[rows] = 0.0 if v is None else v
+        self._target[rows] = target
         self.target_configuration[rows] = target_configuration
         self.totals[rows] = 0.0
         self.refresh(rows)
@@ -447,7 +436,7 @@ class ArmBatch:
         """Set every row's joint positions (N, n) [rad] and velocities [rad/s] from outside (may break limits)."""
         q = self.check_vector("q", q, (self.num_rows, self.n), state=True)
         v = np.zeros_like(q) if v is None else self.check_vector("v", v, (self.num_rows, self.n), state=True)
-        self.q[:], self.v[:] = q, v
+        self._q[:], self._v[:] = q, v
         self.refresh()
 
     def start(self, rng: np.random.Generator) -> FloatArray:

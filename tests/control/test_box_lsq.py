@@ -20,6 +20,7 @@ from rcc_gym.control import JointLimits, RccFilter
 from rcc_gym.control.box_lsq import box_least_squares, box_scale_of, least_squares_in_box
 from rcc_gym.control.sns import saturate_in_null_space
 from tests.control.test_ivk_and_filter import linear_forward, random_limits
+from tests.control.test_sns import pinned_arm
 
 LAM2 = 1e-6
 
@@ -144,24 +145,11 @@ def test_second_task_is_pursued_below_the_task() -> None:
     assert with_second[3] == pytest.approx(-0.3, abs=1e-6) and abs(without[3]) < 1e-6
 
 
-def _pinned_arm(redundancy: str, w: float, **options: float) -> tuple[float, np.ndarray, np.ndarray, float]:
-    """Joint 0 at its upper limit at rest, the task asks it to go on up: (p, command, box upper, task residual)."""
-    dt = 0.01
-    lim = JointLimits.symmetric([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], 5.0)
-    jac = np.array([[1.0, 1.0, 1.0], [1.0, -1.0, 0.5]])
-    forward = linear_forward(np.zeros(2), jac)
-    q, v_prev = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.3, 0.3])
-    xdot = jac @ np.array([w, 0.3, 0.3])
-    filt = RccFilter(lim, dt, redundancy=redundancy, **options)  # type: ignore[arg-type]
-    res = filt.operational(q, v_prev, jac, forward(q) + xdot * dt, forward)
-    return float(res.p), res.command, res.upper, float(np.linalg.norm(jac @ res.command - xdot))
-
-
 def test_lsq_meets_the_task_of_a_pinned_joint() -> None:
     """Where the paper scales the task down for one pinned joint, the least squares meets it with the others."""
-    p, _, _, residual = _pinned_arm("scaling", 0.035)
+    p, _, _, residual = pinned_arm("scaling", 0.035)
     assert p < 0.9 and residual > 0.01  # the control
-    p, command, upper, residual = _pinned_arm("lsq", 0.035, lsq_damping=0.0)
+    p, command, upper, residual = pinned_arm("lsq", 0.035, lsq_damping=0.0)
     assert p == 1.0 and residual < 1e-5
     assert command[0] == pytest.approx(upper[0], abs=1e-12) and np.all(command <= upper + 1e-12)
 

@@ -92,7 +92,7 @@ def test_sns_matches_a_numpy_reference(seed: int, n: int, m: int) -> None:
     assert np.all(v <= up + 1e-9) and np.all(v >= down - 1e-9)
 
 
-def _pinned_arm(redundancy: str, w: float) -> tuple[float, np.ndarray, np.ndarray, float]:
+def pinned_arm(redundancy: str, w: float, **options: float) -> tuple[float, np.ndarray, np.ndarray, float]:
     """Joint 0 at its upper limit at rest, the task asks it to go on up: (p, command, box upper, task residual)."""
     dt = 0.01
     lim = JointLimits.symmetric([1.0, 1.0, 1.0], [1.0, 1.0, 1.0], 5.0)
@@ -100,15 +100,16 @@ def _pinned_arm(redundancy: str, w: float) -> tuple[float, np.ndarray, np.ndarra
     forward = linear_forward(np.zeros(2), jac)
     q, v_prev = np.array([1.0, 0.0, 0.0]), np.array([0.0, 0.3, 0.3])
     xdot = jac @ np.array([w, 0.3, 0.3])
-    res = RccFilter(lim, dt, redundancy=redundancy).operational(q, v_prev, jac, forward(q) + xdot * dt, forward)
+    filt = RccFilter(lim, dt, redundancy=redundancy, **options)  # type: ignore[arg-type]
+    res = filt.operational(q, v_prev, jac, forward(q) + xdot * dt, forward)
     return float(res.p), res.command, res.upper, float(np.linalg.norm(jac @ res.command - xdot))
 
 
 def test_sns_redistributes_the_task_of_a_pinned_joint() -> None:
     """The paper's scaling shrinks the whole task for one pinned joint; SNS moves it to the other joints."""
-    p, command, upper, residual = _pinned_arm("scaling", 0.035)
+    p, command, upper, residual = pinned_arm("scaling", 0.035)
     assert p < 0.9 and residual > 0.01  # the control: the scaled command misses the task velocity
-    p, command, upper, residual = _pinned_arm("sns", 0.035)
+    p, command, upper, residual = pinned_arm("sns", 0.035)
     assert p == pytest.approx(1.0) and residual < 1e-6  # met by joints 1 and 2
     assert command[0] == pytest.approx(upper[0], abs=1e-12)  # joint 0 saturated at its bound
     assert np.all(command <= upper + 1e-12)
@@ -116,7 +117,7 @@ def test_sns_redistributes_the_task_of_a_pinned_joint() -> None:
 
 def test_sns_changes_nothing_when_the_task_fits() -> None:
     """Where the paper's ``v_b`` fits (``p = 1``) SNS returns it bit for bit."""
-    paper, sns = _pinned_arm("scaling", 0.0), _pinned_arm("sns", 0.0)
+    paper, sns = pinned_arm("scaling", 0.0), pinned_arm("sns", 0.0)
     assert paper[0] == sns[0] == 1.0
     np.testing.assert_array_equal(paper[1], sns[1])
     rng = np.random.default_rng(7)
