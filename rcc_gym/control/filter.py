@@ -781,7 +781,7 @@ class RccFilter:
         )
         return _result(batch, reals, joint_flags, pair_flags, state_flags, p, 1)
 
-    # -- one state, for control loops -----------------------------------------------------------
+    # -- bound to a control loop's arrays ------------------------------------------------------------
 
     def bind(self, q: FloatArray, v_prev: FloatArray, **arrays: Any) -> FilterLoop:
         r"""The filter bound to a control loop's arrays, which the loop updates in place every period.
