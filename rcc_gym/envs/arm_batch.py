@@ -320,15 +320,9 @@ class ArmBatch:
         """
         everyone = rows is None or bool(rows.all())
         costs = np.zeros((self.num_rows, len(COST_KINDS)))
-        stepping = self._everyone if everyone else rows
-        progress = self._integrate(command, stepping, costs)
-        self.batch_kinematics.refresh(self._q, self._all if everyone else np.flatnonzero(rows))
-        kin = self.batch_kinematics
         distance, reward = np.empty((2, self.num_rows))
-        _account(
-            kin.ee_position, self._target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
-            self.totals, self.min_obstacle_distance,
-        )  # fmt: skip
+        stepping, refreshed = (self._everyone, self._all) if everyone else (rows, np.flatnonzero(rows))
+        progress = self._step(command, stepping, refreshed, costs, distance, reward)
         if progress is not None:
             reward += self.joint_shaping * np.where(stepping, np.nan_to_num(progress), 0.0)
         terminated = costs[:, 3] > 0.0 if self.terminate_on_collision else np.zeros(self.num_rows, dtype=bool)
@@ -337,24 +331,39 @@ class ArmBatch:
     def execute_one(self, command: FloatArray) -> tuple[list[float], float, bool]:
         """:meth:`execute` of a batch of one, command (n,) [rad/s], without the batch bookkeeping.
 
-        Returns ``(record, reward, terminated)``: ``record`` the Python floats
-        of :attr:`record` (the distance [m] to the target after the step, the
-        four costs, then the four running totals); the buffers are kept
-        between calls.
+        Returns ``(record, reward, terminated)``: ``record`` the distance [m]
+        to the target after the step, the four costs, then the four running
+        totals, as Python floats; the outputs are buffers kept between calls.
         """
         rec = self._record
-        progress = self._integrate(command[None], self._everyone, rec.costs)
-        self.batch_kinematics.refresh(self._q, self._all)
-        kin = self.batch_kinematics
-        _account(
-            kin.ee_position, self._target, kin.distance, self._reward_settings, self._everyone, rec.distance,
-            rec.costs, rec.reward, self.totals, self.min_obstacle_distance,
-        )  # fmt: skip
+        progress = self._step(command[None], self._everyone, self._all, rec.costs, rec.distance, rec.reward)
         reward = rec.reward[0]
         if progress is not None:
             reward += self.joint_shaping * float(np.nan_to_num(progress[0]))
         terminated = self.terminate_on_collision and rec.costs[0, 3] > 0.0
         return rec.values.tolist() + self.totals[0].tolist(), float(reward), bool(terminated)
+
+    def _step(
+        self,
+        command: FloatArray,
+        stepping: np.ndarray,
+        refreshed: np.ndarray | range,
+        costs: FloatArray,
+        distance: FloatArray,
+        reward: FloatArray,
+    ) -> FloatArray | None:
+        """(27) on the stepping rows, the kinematics of the ``refreshed`` rows, the accounting into the outputs.
+
+        Returns the shaping progress, if any (:meth:`_integrate`).
+        """
+        progress = self._integrate(command, stepping, costs)
+        kin = self.batch_kinematics
+        kin.refresh(self._q, refreshed)
+        _account(
+            kin.ee_position, self._target, kin.distance, self._reward_settings, stepping, distance, costs, reward,
+            self.totals, self.min_obstacle_distance,
+        )  # fmt: skip
+        return progress
 
     def _integrate(self, command: FloatArray, stepping: np.ndarray, costs: FloatArray) -> FloatArray | None:
         """(27) in place on the stepping rows, their costs 0-2 into ``costs``; the shaping progress, if any.
