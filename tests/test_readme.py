@@ -35,7 +35,7 @@ def test_quickstart_has_two_commands_and_ci_runs_the_test_one():
 
 
 def test_readme_is_short():
-    assert len(README) <= 12000
+    assert len(README.encode()) <= 12000  # bytes: every character counted, the non-ASCII ones too
 
 
 def test_fifteen_line_example_runs():
