@@ -27,6 +27,8 @@ import numpy as np
 from rcc_gym.control import JointLimits, Obstacles
 from rcc_gym.control.limits import FloatArray
 from rcc_gym.errors import InvalidConfigError, InvalidLimitsError
+from rcc_gym.robots.distance import closed_form_shapes, separations_into
+from rcc_gym.robots.mujoco_c import call_kinematics, kinematics_address
 
 DISTANCE_HORIZON = 10.0
 """Largest distance [m] that ``mj_geomDistance`` resolves; farther pairs read this value."""
@@ -310,18 +312,21 @@ def _lookup(model: mujoco.MjModel, kind: mujoco.mjtObj, name: str, arg: str) -> 
 class BatchKinematics:
     r"""The kinematics of ``N`` configurations of one arm, in ``(N, ...)`` buffers refreshed in place.
 
-    One Python loop over the rows calls MuJoCo and writes straight into
-    preallocated arrays: at ``q(k)``, ``mj_kinematics`` and ``mj_comPos``, the
-    end-effector Jacobian (``mj_jacSite``) when asked for and, for every
-    link/obstacle pair, ``mj_geomDistance`` and the Jacobian of the closest
-    point (:func:`_pair_geometry_into`); at other configurations (``q_b``, ``q_stop``),
-    :meth:`forward` and :meth:`positions_at` on a scratch ``MjData``.
+    One compiled loop over the rows (:func:`_refresh_rows`) calls MuJoCo's
+    ``mj_kinematics`` (:mod:`~rcc_gym.robots.mujoco_c`) and writes straight
+    into preallocated arrays: at ``q(k)``, the end effector, its Jacobian
+    when asked for (``axis × (site − anchor)`` per hinge, what
+    ``mj_jacSite`` returns) and, for every link/obstacle pair, the distance
+    and closest points (:mod:`~rcc_gym.robots.distance` for capsules on
+    boxes, else ``mj_geomDistance``) and the closest point's Jacobian
+    (:func:`_pair_geometry_into`); at other configurations (``q_b``,
+    ``q_stop``), :meth:`forward` and :meth:`positions_at` on a scratch ``MjData``.
 
     The arm has no dynamics, so ``mj_kinematics`` is a function of ``qpos``
     alone and one ``MjData`` serves every row: each quantity is copied out as
     soon as it is computed. That keeps memory flat (an ``MjData`` reserves a
     13.6 MB arena) and the data in cache. After :meth:`refresh`, :attr:`data`
-    holds the last refreshed row (for one row, the state itself).
+    holds the kinematics of a refreshed row (for one row, the state itself).
 
     Args:
         kinematics: the arm's :class:`ArmKinematics`.
@@ -342,50 +347,57 @@ class BatchKinematics:
     ) -> None:
         model = kinematics.model
         self.kinematics, self.model, self.num_rows = kinematics, model, int(num_rows)
-        big_n, n, nv, p = self.num_rows, kinematics.n, model.nv, len(kinematics.pairs)
+        big_n, n, p = self.num_rows, kinematics.n, len(kinematics.pairs)
         self.n, self.p = n, p
         self.data = mujoco.MjData(model)
         self._scratch = mujoco.MjData(model)
-        self._axes = kinematics.task_axes
+        self._axes = np.ascontiguousarray(kinematics.task_axes, dtype=np.int64)
         self._need_jac = bool(jacobian)
         self._need_pairs = bool(pair_geometry) and p > 0
-        self._site_pos = np.zeros((big_n, 3))
-        self._jac = np.zeros((big_n, 3, nv))
         self.distance = np.zeros((big_n, p))
         self._fromto = np.zeros((big_n, p, 6))
         self._pjac = np.zeros((big_n, p, 3, n))
         self._normal = np.zeros((big_n, p, 3))
         self._local = np.zeros((big_n, p, 3))
-        self._fk = np.zeros((big_n, 3))
         self._stop_xpos = np.zeros((big_n, model.nbody, 3))
         self._stop_xmat = np.zeros((big_n, model.nbody, 9))
         self._pair_geoms = [(int(g), int(o)) for g, o in kinematics.pairs]
+        self._pair_array = np.ascontiguousarray(kinematics.pairs, dtype=np.int64).reshape(-1, 2)
         self._bodies = model.geom_bodyid[kinematics.pairs[:, 0]].astype(np.int64) if p else np.zeros(0, np.int64)
         self._obstacle_centre = np.zeros((p, 3))
         if p:
             mujoco.mj_kinematics(model, self.data)
             self._obstacle_centre = self.data.geom_xpos[kinematics.pairs[:, 1]].copy()  # static geoms
+        shapes = closed_form_shapes(model, kinematics.pairs) if p else None
+        self._closed_form = shapes is not None
+        self._shapes = np.zeros((p, 5)) if shapes is None else shapes
+        self._site_moves = np.zeros(n, dtype=np.bool_)
+        self._site_moves[kinematics._joint_chain(model.site_bodyid[kinematics.site])] = True
         # The task rows of the site's position and Jacobian, refreshed in place.
         self.ee_position = np.zeros((big_n, len(self._axes)))
         self.ee_jacobian = np.zeros((big_n, len(self._axes), n))
-        self._all = range(big_n)
-        first = int(self._axes[0])
-        consecutive = np.array_equal(self._axes, np.arange(first, first + len(self._axes)))
-        self._axes_slice = slice(first, first + len(self._axes)) if consecutive else None
+        self._all = np.arange(big_n, dtype=np.int64)
+        self._redo = np.zeros(big_n, dtype=np.int64)
         self._pair_moves = kinematics.pair_moves
         self._views()
 
     def _views(self) -> None:
-        """The views the refresh writes through, made once (and again after unpickling: a view pickles as a copy)."""
-        data, site = self.data, self.kinematics.site
-        self._row_views = (self.model, data, data.qpos[: self.n], data.site_xpos[site], self._site_pos, self._jac, site)
-        scratch = self._scratch
-        self._forward_views = (self.model, scratch, scratch.qpos[: self.n], scratch.site_xpos[site], self._fk)
-        self._pair_row_views: list[tuple[list[tuple[int, int, np.ndarray]], np.ndarray, tuple]] | None = None
+        """The arguments the compiled loops take, made once (and again after unpickling: addresses change)."""
+        data, scratch, n = self.data, self._scratch, self.n
+        address = kinematics_address()
+        self._c_data = (address, self.model._address, data._address)
+        self._c_scratch = (address, self.model._address, scratch._address)
+        self._refresh_args = (
+            data.qpos[:n], data.site_xpos[self.kinematics.site], data.xanchor, data.xaxis, self._axes,
+            self._site_moves, self.ee_position, self.ee_jacobian, self._closed_form, data.geom_xpos, data.geom_xmat,
+            self._pair_array, self._shapes, self.distance, self._fromto, data.xpos, data.xmat,
+            self._obstacle_centre, self._bodies, self._pair_moves, self._pjac, self._normal, self._local,
+        )  # fmt: skip
+        self._forward_args = (scratch.qpos[:n], scratch.site_xpos[self.kinematics.site], self._axes)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for name in ("_row_views", "_forward_views", "_pair_row_views"):
+        for name in ("_c_data", "_c_scratch", "_refresh_args", "_forward_args"):
             del state[name]
         return state
 
@@ -402,51 +414,54 @@ class BatchKinematics:
 
     def refresh(self, q: FloatArray, rows: np.ndarray | range | None = None) -> None:
         """Kinematics at ``q`` (N, n) [rad] of the given rows (all by default) into the buffers."""
-        rows = self._all if rows is None else rows
-        model, data, qpos, site_row, site_pos, jacs, site = self._row_views
-        kinematics, com_pos, jac_site, geom_distance = (
-            mujoco.mj_kinematics,
-            mujoco.mj_comPos,
-            mujoco.mj_jacSite,
-            mujoco.mj_geomDistance,
-        )
-        need_jac, need_pairs, pairs, dist = self._need_jac, self._need_pairs, self._pair_geoms, self.distance
-        pair_rows = self._pair_rows() if need_pairs else None
+        rows = self._all if rows is None or isinstance(rows, range) else np.asarray(rows, dtype=np.int64)
+        flags = (self._need_jac, self.p > 0, self._need_pairs)
+        address, model, data = self._c_data
+        if address:
+            redo = _refresh_rows(address, model, data, rows, q, *flags, self._redo, *self._refresh_args)
+            if redo:  # pairs without the closed form, or overlapping: MuJoCo's distances
+                self._mujoco_pairs(q, self._redo[:redo])
+            return
+        for i in rows:  # no C address: the bindings' mj_kinematics, then the same loop on the row
+            self._row_by_bindings(q, i)
+            if _refresh_rows(0, model, data, self._all[i : i + 1], q, *flags, self._redo, *self._refresh_args):
+                self._mujoco_pairs(q, self._redo[:1], kinematics=False)
+
+    def _row_by_bindings(self, q: FloatArray, i: int) -> None:
+        self.data.qpos[: self.n] = q[i]
+        mujoco.mj_kinematics(self.model, self.data)
+
+    def _mujoco_pairs(self, q: FloatArray, rows: np.ndarray, kinematics: bool = True) -> None:
+        """The pairs of ``rows`` by ``mj_geomDistance`` (overlapping geoms, or geoms other than capsules on boxes)."""
+        model, data = self.model, self.data
         for i in rows:
-            qpos[:] = q[i]
-            kinematics(model, data)
-            if need_jac or pair_rows is not None:  # what mj_jac needs: data is left usable for it
-                com_pos(model, data)
-            if need_jac:
-                jac_site(model, data, jacs[i], None, site)
-            site_pos[i] = site_row
-            if pair_rows is not None:
-                queries, d_i, geometry = pair_rows[i]
-                d_i[:] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, f) for g, o, f in queries]
-                _pair_geometry_into(*geometry)
-            elif pairs:
-                dist[i] = [geom_distance(model, data, g, o, DISTANCE_HORIZON, None) for g, o in pairs]
-        axes = self._axes_slice  # a slice when the task axes are consecutive (a view, no index array)
-        if axes is None:
-            site_pos.take(self._axes, axis=1, out=self.ee_position)
-            if need_jac:
-                jacs[:, :, : self.n].take(self._axes, axis=1, out=self.ee_jacobian)
-        else:
-            self.ee_position[:] = site_pos[:, axes]
-            if need_jac:
-                self.ee_jacobian[:] = jacs[:, axes, : self.n]
+            if kinematics:
+                self._row_by_bindings(q, i)
+            fromto = self._fromto[i]
+            self.distance[i] = [
+                mujoco.mj_geomDistance(model, data, g, o, DISTANCE_HORIZON, fromto[k])
+                for k, (g, o) in enumerate(self._pair_geoms)
+            ]
+            if self._need_pairs:
+                _pair_geometry_into(
+                    data.xanchor, data.xaxis, data.xpos, data.xmat, self.distance[i], fromto,
+                    self._obstacle_centre, self._bodies, self._pair_moves, self._pjac[i], self._normal[i],
+                    self._local[i],
+                )  # fmt: skip
 
     def forward(self, q: FloatArray) -> FloatArray:
         """End-effector task coordinates at other configurations ``q`` (N, n) [rad], (N, m) [m]."""
-        model, scratch, qpos, site_row, out = self._forward_views
-        kinematics = mujoco.mj_kinematics
+        out = np.empty((len(q), len(self._axes)))
+        address, model, scratch = self._c_scratch
+        if address:
+            _forward_rows(address, model, scratch, q, *self._forward_args, out)
+            return out
+        qpos, site_row, axes = self._forward_args
         for i in range(len(q)):
             qpos[:] = q[i]
-            kinematics(model, scratch)
-            out[i] = site_row
-        if self._axes_slice is not None:
-            return out[: len(q), self._axes_slice].copy()
-        return out[: len(q)][:, self._axes]
+            mujoco.mj_kinematics(self.model, self._scratch)
+            out[i] = site_row[axes]
+        return out
 
     def positions_at(self, q: FloatArray) -> FloatArray:
         """Positions [m] at configurations ``q`` (N, n) of the pairs' closest points A, shape (N, p, 3)."""
@@ -472,30 +487,108 @@ class BatchKinematics:
             self.kinematics.reach,
         )
 
-    def _pair_rows(self) -> list[tuple[list[tuple[int, int, np.ndarray]], np.ndarray, tuple]]:
-        """Per row: the ``mj_geomDistance`` queries (geoms, ``fromto`` view), the distances, the geometry's arguments.
 
-        Views of this object's buffers and of ``data``'s arrays, made once.
-        """
-        if self._pair_row_views is None:
-            data = self.data
-            shared = (data.xanchor, data.xaxis, data.xpos, data.xmat)
-            self._pair_row_views = [
-                (
-                    [(g, o, self._fromto[i, k]) for k, (g, o) in enumerate(self._pair_geoms)],
-                    self.distance[i],
-                    (
-                        *shared,
-                        self.distance[i],
-                        self._fromto[i],
-                        self._obstacle_centre,
-                        self._bodies,
-                        self._pair_moves,
-                        self._pjac[i],
-                        self._normal[i],
-                        self._local[i],
-                    ),
-                )  # fmt: skip
-                for i in range(self.num_rows)
-            ]
-        return self._pair_row_views
+@nb.njit(cache=True, nogil=True)
+def _refresh_rows(
+    address: int,
+    model: int,
+    data: int,
+    rows: np.ndarray,
+    q: np.ndarray,
+    need_jac: bool,
+    need_distances: bool,
+    need_geometry: bool,
+    redo: np.ndarray,
+    qpos: np.ndarray,
+    site_xpos: np.ndarray,
+    xanchor: np.ndarray,
+    xaxis: np.ndarray,
+    axes: np.ndarray,
+    site_moves: np.ndarray,
+    ee_position: np.ndarray,
+    ee_jacobian: np.ndarray,
+    closed_form: bool,
+    geom_xpos: np.ndarray,
+    geom_xmat: np.ndarray,
+    pairs: np.ndarray,
+    shapes: np.ndarray,
+    distance: np.ndarray,
+    fromto: np.ndarray,
+    xpos: np.ndarray,
+    xmat: np.ndarray,
+    obstacle_centre: np.ndarray,
+    bodies: np.ndarray,
+    pair_moves: np.ndarray,
+    pjac: np.ndarray,
+    normal: np.ndarray,
+    local: np.ndarray,
+) -> int:  # pragma: no cover - compiled
+    r"""The kinematics of ``rows`` at ``q`` (N, n) into the batch's buffers; the rows whose pairs MuJoCo must do.
+
+    Per row: ``mj_kinematics`` through ``address`` on ``model``/``data``
+    (``address`` 0: the caller has run it for this one row), the end effector
+    (``ee_position``, and ``ee_jacobian`` when ``need_jac``: column ``j`` is
+    ``axis_j × (site − anchor_j)`` for the joints that move the site), and,
+    when ``need_distances``, the pairs' separations (closed form) and, when
+    ``need_geometry``, their Jacobians, normals and body-frame points. A row
+    whose pairs have no closed form (or overlap) is written into ``redo``;
+    returns how many there are. The other arguments are views of ``data``'s
+    arrays and of the batch's buffers (:meth:`BatchKinematics._views`).
+    """
+    count = 0
+    n = qpos.size
+    for r in range(rows.size):
+        i = rows[r]
+        for j in range(n):
+            qpos[j] = q[i, j]
+        if address:
+            call_kinematics(address, model, data)
+        for c in range(axes.size):
+            ee_position[i, c] = site_xpos[axes[c]]
+        if need_jac:
+            for j in range(n):
+                if site_moves[j]:
+                    r0 = site_xpos[0] - xanchor[j, 0]
+                    r1 = site_xpos[1] - xanchor[j, 1]
+                    r2 = site_xpos[2] - xanchor[j, 2]
+                    column = (
+                        xaxis[j, 1] * r2 - xaxis[j, 2] * r1,
+                        xaxis[j, 2] * r0 - xaxis[j, 0] * r2,
+                        xaxis[j, 0] * r1 - xaxis[j, 1] * r0,
+                    )
+                    for c in range(axes.size):
+                        ee_jacobian[i, c, j] = column[axes[c]]
+                else:
+                    for c in range(axes.size):
+                        ee_jacobian[i, c, j] = 0.0
+        if need_distances:
+            if closed_form and separations_into(geom_xpos, geom_xmat, pairs, shapes, distance[i], fromto[i]):
+                if need_geometry:
+                    _pair_geometry_into(
+                        xanchor, xaxis, xpos, xmat, distance[i], fromto[i], obstacle_centre, bodies, pair_moves,
+                        pjac[i], normal[i], local[i],
+                    )  # fmt: skip
+            else:
+                redo[count] = i
+                count += 1
+    return count
+
+
+@nb.njit(cache=True, nogil=True)
+def _forward_rows(
+    address: int,
+    model: int,
+    data: int,
+    q: np.ndarray,
+    qpos: np.ndarray,
+    site_xpos: np.ndarray,
+    axes: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    """The end effector's task coordinates (N, m) at ``q`` (N, n) into ``out``, ``mj_kinematics`` per row."""
+    for i in range(q.shape[0]):
+        for j in range(qpos.size):
+            qpos[j] = q[i, j]
+        call_kinematics(address, model, data)
+        for c in range(axes.size):
+            out[i, c] = site_xpos[axes[c]]
