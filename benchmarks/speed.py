@@ -11,13 +11,15 @@
     ``Reacher-v5`` (MuJoCo dynamics, frame skip 2) in the same interleaving,
     and the batched env at N = 1 against the single filtered env;
 (c) the batched env (``gym.make_vec(id, N)``) for N = 1 ... 4096 against a
-    Python loop of N single filtered envs (N <= 256) and against the floor: the
-    bare MuJoCo calls the step needs (``mj_kinematics`` + ``mj_comPos`` +
-    ``mj_jacSite`` at ``q``, ``mj_kinematics`` at ``q_b``, and for the wall
-    ``mj_geomDistance`` per pair; the pairs' Jacobians are not MuJoCo calls:
-    one compiled pass over the joint axes), looped over N ``MjData`` (N <=
-    1024: one ``MjData`` holds ~0.5 MB) and over the one ``MjData`` that the
-    batched env uses;
+    Python loop of N single filtered envs (N <= 256) and against two floors.
+    The bindings floor: a Python loop of the MuJoCo calls through which a step
+    gets what it needs (``mj_kinematics`` + ``mj_comPos`` + ``mj_jacSite`` at
+    ``q``, ``mj_kinematics`` at ``q_b``, and for the wall ``mj_geomDistance``
+    per pair), over N ``MjData`` (N <= 1024: one ``MjData`` holds ~0.5 MB) and
+    over the one ``MjData`` that the batched env uses. The C floor: the
+    MuJoCo work the batched env does now, ``mj_kinematics`` at ``q`` and at
+    ``q_b`` per row from a compiled loop (the Jacobians and the wall's
+    separations are its own compiled code, not MuJoCo calls);
 (d) memory of the batched env (N = 1024): RSS and traced allocations after 1e4
     env steps and after 1e6 (1e5 with ``--quick``);
 (e) the batched reach envs at N = 1024 with their default redundancy
@@ -53,6 +55,7 @@ import rcc_gym
 from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS, make_env
 from rcc_gym.envs.vector import ArmReachVectorEnv
 from rcc_gym.robots.kinematics import DISTANCE_HORIZON
+from rcc_gym.robots.mujoco_c import call_kinematics, kinematics_address
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 WALL = "RCC-7R-Wall-v0"
@@ -287,6 +290,30 @@ def _floor(env_id: str, n: int, datas: int, rng: np.random.Generator) -> Callabl
     return run
 
 
+@numba.njit(cache=True)
+def _kinematics_rows(address: int, model: int, data: int, q: np.ndarray, qpos: np.ndarray) -> None:
+    for i in range(q.shape[0]):
+        for j in range(qpos.size):
+            qpos[j] = q[i, j]
+        call_kinematics(address, model, data)
+
+
+def _c_floor(env_id: str, n: int, rng: np.random.Generator) -> Callable[[], int]:
+    """MuJoCo's work alone in a batched step: ``mj_kinematics`` at ``q`` and at ``q_b`` per row, from compiled code."""
+    arm = gym.make(env_id, safety_filter=None).unwrapped
+    model, data, lim = arm.model, mujoco.MjData(arm.model), arm.limits
+    q = rng.uniform(lim.q_min, lim.q_max, (n, arm.n))
+    q_b = q + 0.001
+    address, qpos = kinematics_address(), data.qpos[: arm.n]
+
+    def run() -> int:
+        _kinematics_rows(address, model._address, data._address, q, qpos)
+        _kinematics_rows(address, model._address, data._address, q_b, qpos)
+        return n
+
+    return run
+
+
 def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, repeats: int) -> dict[str, Any]:
     out: dict[str, Any] = {}
     rng = np.random.default_rng(0)
@@ -295,7 +322,11 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
         loop_rate = float("nan")
         for n in sorted(ns):
             venv, batched = _batched(env_id, n, rng)
-            variants = {"batched": batched, "floor_1_data": _floor(env_id, n, 1, rng)}
+            variants = {
+                "batched": batched,
+                "floor_1_data": _floor(env_id, n, 1, rng),
+                "floor_c": _c_floor(env_id, n, rng),
+            }
             if n <= FLOOR_MAX_DATA:
                 variants["floor_n_data"] = _floor(env_id, n, n, rng)
             if n <= LOOP_MAX_N:
@@ -309,6 +340,7 @@ def batched_rates(ids: tuple[str, ...], ns: tuple[int, ...], seconds: float, rep
             row["batched_kinematics_us_per_env_step"] = 1e6 * t["kinematics"] / env_steps
             b = rates["batched"]["median"]
             row["batched_over_floor_1_data"] = rates["floor_1_data"]["median"] / b
+            row["batched_over_floor_c"] = rates["floor_c"]["median"] / b
             if "floor_n_data" in rates:
                 row["batched_over_floor_n_data"] = rates["floor_n_data"]["median"] / b
             if "loop" in rates:
@@ -417,9 +449,9 @@ def markdown(results: dict[str, Any]) -> str:
         )
     lines += ["", "### (c) batched env (rcc filter), env-steps/s", ""]
     lines += [
-        "| id | N | batched | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) "
-        "| batched/floor(1) cost | batched/floor(N) cost | filter µs | MuJoCo µs |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| id | N | batched | loop of N envs | × loop | floor (1 MjData) | floor (N MjData) | floor (C) "
+        "| batched/floor(1) cost | batched/floor(N) cost | batched/floor(C) cost | filter µs | kinematics µs |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for env_id, rows in results["batched"].items():
         for r in rows:
@@ -435,7 +467,8 @@ def markdown(results: dict[str, Any]) -> str:
                 f"| {env_id} | {r['N']} | {med('batched_env_steps_per_s')} "
                 f"| {med('loop_env_steps_per_s')} | {speed} "
                 f"| {med('floor_1_data_env_steps_per_s')} | {med('floor_n_data_env_steps_per_s')} "
-                f"| {r['batched_over_floor_1_data']:.2f} | {over_n} "
+                f"| {med('floor_c_env_steps_per_s')} "
+                f"| {r['batched_over_floor_1_data']:.2f} | {over_n} | {r['batched_over_floor_c']:.2f} "
                 f"| {r['batched_filter_us_per_env_step']:.2f} | {r['batched_kinematics_us_per_env_step']:.2f} |"
             )
     if "redundancy" in results:

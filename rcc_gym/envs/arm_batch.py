@@ -266,7 +266,7 @@ class ArmBatch:
         if arr.shape != shape:
             raise InvalidActionError(f"{name} must have shape {shape} ({self.action_type}), got {arr.shape}")
         arr = arr.astype(np.float64)  # a copy: the caller's array is never edited
-        if not _clip_unit_if_finite(arr.reshape(-1)):
+        if not _clip_unit_if_finite(arr if arr.ndim == 1 else arr.reshape(-1)):
             if arr.ndim == 2:
                 bad = np.flatnonzero(~np.isfinite(arr).all(axis=-1)).tolist()
                 raise InvalidActionError(f"{name} must be finite; rows {bad} are not")

@@ -1,12 +1,15 @@
 r"""A thin kinematics layer over MuJoCo: end effector, Jacobians, distances.
 
-Everything the filter needs comes from MuJoCo: forward kinematics
-(``mj_kinematics``), the end-effector Jacobian (``mj_jacSite``), signed
-distances and closest points between link capsules and obstacles
-(``mj_geomDistance``). The Jacobians of those closest points are assembled
-in one compiled pass from the joint axes and anchors ``mj_kinematics``
-computes (``axis × (A − anchor)`` per hinge, what ``mj_jac`` returns for
-hinges, without one Python call per pair). Configurations
+Everything the filter needs comes from MuJoCo's forward kinematics
+(``mj_kinematics``): the end effector, and the joint axes and anchors from
+which every Jacobian of a hinge arm follows (column ``j`` of a point ``P``'s
+is ``axis_j × (P − anchor_j)``, what ``mj_jac`` returns for hinges); signed
+distances and closest points between link capsules and obstacles come from
+``mj_geomDistance``, or for a capsule apart from a box from the same closed
+form in compiled code (:mod:`~rcc_gym.robots.distance`). :class:`ArmKinematics`
+works on one ``MjData`` through MuJoCo's bindings; :class:`BatchKinematics`
+refreshes ``N`` configurations in one compiled loop that calls
+``mj_kinematics`` itself (:mod:`~rcc_gym.robots.mujoco_c`). Configurations
 other than the env's (``q_b``, ``q_stop``) are evaluated on a separate
 ``MjData``, so the env's state is never disturbed.
 
@@ -394,10 +397,11 @@ class BatchKinematics:
             self._obstacle_centre, self._bodies, self._pair_moves, self._pjac, self._normal, self._local,
         )  # fmt: skip
         self._forward_args = (scratch.qpos[:n], scratch.site_xpos[self.kinematics.site], self._axes)
+        self._refresh_tail = (self._need_jac, self.p > 0, self._need_pairs, self._redo, *self._refresh_args)
 
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
-        for name in ("_c_data", "_c_scratch", "_refresh_args", "_forward_args"):
+        for name in ("_c_data", "_c_scratch", "_refresh_args", "_forward_args", "_refresh_tail"):
             del state[name]
         return state
 
@@ -410,21 +414,21 @@ class BatchKinematics:
         if self._need_pairs or not self.p:
             return False
         self._need_pairs = True
+        self._views()
         return True
 
     def refresh(self, q: FloatArray, rows: np.ndarray | range | None = None) -> None:
         """Kinematics at ``q`` (N, n) [rad] of the given rows (all by default) into the buffers."""
         rows = self._all if rows is None or isinstance(rows, range) else np.asarray(rows, dtype=np.int64)
-        flags = (self._need_jac, self.p > 0, self._need_pairs)
         address, model, data = self._c_data
         if address:
-            redo = _refresh_rows(address, model, data, rows, q, *flags, self._redo, *self._refresh_args)
+            redo = _refresh_rows(address, model, data, rows, q, *self._refresh_tail)
             if redo:  # pairs without the closed form, or overlapping: MuJoCo's distances
                 self._mujoco_pairs(q, self._redo[:redo])
             return
         for i in rows:  # no C address: the bindings' mj_kinematics, then the same loop on the row
             self._row_by_bindings(q, i)
-            if _refresh_rows(0, model, data, self._all[i : i + 1], q, *flags, self._redo, *self._refresh_args):
+            if _refresh_rows(0, model, data, self._all[i : i + 1], q, *self._refresh_tail):
                 self._mujoco_pairs(q, self._redo[:1], kinematics=False)
 
     def _row_by_bindings(self, q: FloatArray, i: int) -> None:

@@ -104,20 +104,20 @@ class RccCommand(BatchCommand):
     def command_one(self, batch: ArmBatch, action: FloatArray) -> tuple[FloatArray, dict[str, Any]]:
         """The command (n,) of a batch of one, its info entries as Python scalars."""
         command = self._run(batch, action[None])[0].copy()
-        loop = self.loop
+        loop = self.loop  # of one row: .item() reads its only entry
         return command, {
-            "filter_p": loop.p[0].item(),
-            "filter_braking": loop.braking[0].item(),
-            "filter_triggered": loop.triggered[0].item(),
-            "filter_fallback": loop.fallback[0].item(),
-            "filter_incompatible": loop.incompatible[0].item(),
+            "filter_p": loop.p.item(),
+            "filter_braking": loop.braking.item(),
+            "filter_triggered": loop.triggered.item(),
+            "filter_fallback": loop.fallback.item(),
+            "filter_incompatible": loop.incompatible.item(),
         }
 
     def _bind(self, batch: ArmBatch) -> None:
         """Bind the filter to ``batch``'s arrays and to this maker's request buffers."""
         kin, big_n = batch.batch_kinematics, batch.num_rows
         obstacles = kin.obstacles() if batch.num_pairs else None
-        self._batch = batch
+        self._batch, self._ee, self._speed_dt = batch, batch.ee_position, batch.ee_speed * batch.dt
         if batch.action_type == "joint_velocity":
             self._request = np.zeros((big_n, batch.n))
             self.loop = self.filter.bind(batch.q, batch.v, v_des=self._request, obstacles=obstacles)
@@ -140,10 +140,9 @@ class RccCommand(BatchCommand):
             xdot, self._null[:] = batch.hybrid_request(actions, batch.ee_jacobian)
             np.multiply(xdot, batch.dt, out=request)
             request += batch.ee_position
-        else:
-            np.multiply(actions, batch.ee_speed, out=request)
-            request *= batch.dt
-            request += batch.ee_position
+        else:  # X_des = x + ee_speed·a·dt
+            np.multiply(actions, self._speed_dt, out=request)
+            request += self._ee
         return self.loop()
 
     def __getstate__(self) -> dict[str, Any]:
