@@ -81,7 +81,7 @@ COMBINATIONS: dict[str, tuple[tuple[str, ...], ...]] = {
 }
 """The combinations of :data:`OPTIONS` measured: the braking option only matters with obstacles."""
 
-SIGNATURE = {"redundancy": "scaling", "braking": "pin", "displaced": "centre"}
+SIGNATURE = {"redundancy": "scaling", "braking": "pin", "displaced": "centre", "release": None}
 """The filter's own defaults of the options above (``RccFilter``'s signature)."""
 
 

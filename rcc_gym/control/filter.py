@@ -119,7 +119,7 @@ def saturated_velocity(error: FloatArray, h: float, dt: float) -> FloatArray:
 # -- the compiled loops: their packed arguments -------------------------------------------------------
 
 # cfg (float64): the filter's numbers; flags (int64): its choices for this call.
-_DT, _ENVELOPE, _LAM2_CENTRE, _BETA, _H, _EX_MAX, _LAM2, _TOL, _LSQ_DAMPING = range(9)
+_DT, _ENVELOPE, _LAM2_CENTRE, _BETA, _H, _EX_MAX, _LAM2, _TOL, _LSQ_DAMPING, _RELEASE = range(10)
 _COMPATIBLE, _PLUS, _DISPLACED, _STOP, _CHOICE, _PASSIVE, _SNS, _GRADED = range(8)
 _NO_STOP, _PAPER, _BOUND = 0, 1, 2
 _CENTRE, _MAX_DECELERATION, _DAMPED_CENTRE = 0, 1, 2
@@ -175,7 +175,7 @@ def _prepare_batch(
     q_min, q_max, v_min, v_max, a_min, a_max = lim[0], lim[1], lim[2], lim[3], lim[4], lim[5]
     theta, travel = np.empty(n), np.empty(k)
     graded = flags[_GRADED] != 0
-    budget, lo_s, hi_s = np.empty(k), np.empty(n), np.empty(n)
+    budget, lo_s, hi_s, side_lo, side_hi = np.empty(k), np.empty(n), np.empty(n), np.empty(n), np.empty(n)
     m = jac.shape[1]
     w, y, g = np.empty(n), np.empty(m), np.empty((m, m + 1))
     brake_pos, brake_neg = -a_min * dt, a_max * dt
@@ -207,7 +207,7 @@ def _prepare_batch(
                 if braking[b].any():
                     graded_brake_into(
                         reach, lower[b], upper[b], braking[b], v_dec[b], distance[b], triggered[b], envelope,
-                        a_min, a_max, dt, budget, lo_s, hi_s,
+                        a_min, a_max, dt, budget, lo_s, hi_s, rows[b], cfg[_RELEASE], side_lo, side_hi,
                     )  # fmt: skip
             else:
                 for i in range(n):  # (17)
@@ -557,6 +557,15 @@ class RccFilter:
             ``v_dec`` exactly) or ``"graded"`` (the widest speed cap under which
             the travel bound still fits, pinned when none does; this
             package's, see :func:`~rcc_gym.control.obstacles.graded_brake_into`).
+        release: with ``stop_test="bound"`` and ``braking="graded"``, a
+            clearance [m] ``>= 0`` below the envelope: a link may move away
+            from its obstacle (at first order) at speeds that keep
+            ``release`` rather than ``e``, so that one stopped at the envelope
+            can leave it (this package's, see
+            :func:`~rcc_gym.control.obstacles.graded_brake_into`); the
+            clearance guaranteed is then ``release``. ``None``, or a value
+            ``>= envelope``: no release (a link stopped at the envelope stays
+            pinned). Unused by the other options.
     """
 
     def __init__(
@@ -577,6 +586,7 @@ class RccFilter:
         redundancy: Redundancy = "scaling",
         braking: Braking = "pin",
         lsq_damping: float = 0.2,
+        release: float | None = None,
     ) -> None:
         if not isinstance(limits, JointLimits):
             raise InvalidConfigError(f"limits must be a JointLimits, got {type(limits).__name__}")
@@ -605,14 +615,16 @@ class RccFilter:
         self.stop_test: StopTest = stop_test
         self.redundancy: Redundancy = redundancy
         self.braking: Braking = braking
+        self.release = None if release is None else _check_positive("release", release, allow_zero=True)
         self._packed()
 
     def _packed(self) -> None:
         """What the compiled loops read, built once: limits as rows, numbers, choices, empty stand-ins."""
         lim, n = self.limits, self.limits.n
         self._lim = np.stack([lim.q_min, lim.q_max, lim.v_min, lim.v_max, lim.a_min, lim.a_max])
-        cfg = np.empty(9)
+        cfg = np.empty(10)
         cfg[_LSQ_DAMPING] = self.lsq_damping
+        cfg[_RELEASE] = self.envelope if self.release is None else min(self.release, self.envelope)
         cfg[[_DT, _ENVELOPE, _H, _EX_MAX, _TOL]] = self.dt, self.envelope, self.h, self.ex_max, BOX_TOLERANCE
         cfg[_LAM2_CENTRE], cfg[_LAM2], cfg[_BETA] = self.damping**2, self.damping * self.damping, SELF_MOTION_DAMPING
         self._cfg = cfg

@@ -224,6 +224,10 @@ def graded_brake_into(
     budget: np.ndarray,
     lo: np.ndarray,
     hi: np.ndarray,
+    rows: np.ndarray,
+    release: float,
+    side_lo: np.ndarray,
+    side_hi: np.ndarray,
 ) -> float:  # pragma: no cover - compiled
     r"""The braking (17) of the bound test as a speed cap instead of a pin; tightens ``lower``, ``upper`` in place.
 
@@ -237,12 +241,74 @@ def graded_brake_into(
     ``δ⁺_g ≤ d_g - e``: the largest fraction ``τ ∈ [0, 1)`` found by 24
     bisections, every accepted ``τ`` checked. That box satisfies the condition
     of the untriggered case of the invariant ``d ≥ B`` (``docs/stop_bound.md``)
-    for every pair, so the argument is unchanged; when no ``τ > 0`` fits, the
-    joints are pinned at ``v_dec`` (the triggered case), as before. Returns
-    ``τ`` (0: pinned). ``budget`` (m,), ``lo``, ``hi`` (n,) are scratch.
+    for every pair, so the argument is unchanged. Returns ``τ``.
+
+    With ``release < envelope``, a link may also move away from its obstacle
+    faster than the envelope's cap allows, and leave it once it has stopped
+    there: the cap is sought again against the larger budget ``d_g −
+    release`` (``τ_r``, into ``side_lo``, ``side_hi`` (n,), scratch), and
+    each braking joint gets that wider cap on the side of its interval that
+    moves no triggered pair's closest point toward its obstacle (the sign of
+    the pair's row (5), ``rows`` (k, n)), the envelope's cap on the other side
+    (braked, ``v ≤ max(v_dec, 0)`` or ``v ≥ min(v_dec, 0)``, when no ``τ > 0``
+    fits the envelope). That box lies in the wider symmetric one, so the
+    argument holds with ``release`` for ``e`` (checked): the clearance kept is
+    then ``release``, and the first-order approach stays the envelope's.
+    Returns ``-τ_r`` (< 0) for such a box. When no cap fits, the joints are
+    pinned at ``v_dec`` (the triggered case), as in the paper, and 0 is
+    returned. ``budget`` (m,), ``lo``, ``hi`` (n,) are scratch.
     """
     for g in range(distance.size):
         budget[g] = distance[g] - envelope
+    tau = _widest_cap(reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, lo, hi)
+    if release < envelope:
+        for g in range(distance.size):
+            budget[g] = distance[g] - release
+        wide = _widest_cap(reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, side_lo, side_hi)
+        if wide > 0.0:
+            for j in range(lower.size):
+                if not braking[j]:
+                    continue
+                for g in range(distance.size):
+                    if triggered[g] and rows[g, j] > 0.0:  # v_j > 0 moves the pair's closest point toward it
+                        side_hi[j] = hi[j] if tau > 0.0 else min(upper[j], max(v_dec[j], 0.0))
+                    elif triggered[g] and rows[g, j] < 0.0:
+                        side_lo[j] = lo[j] if tau > 0.0 else max(lower[j], min(v_dec[j], 0.0))
+            if capped_travel_fits(
+                reach, side_lo, side_hi, braking, v_dec, budget, triggered, a_min, a_max, dt, 1.0, lo, hi
+            ):  # the box as it is (a cap of τ = 1 leaves it): δ⁺ ≤ d − release
+                for j in range(lower.size):
+                    lower[j], upper[j] = side_lo[j], side_hi[j]
+                return -wide
+    if tau > 0.0:
+        for j in range(lower.size):
+            lower[j], upper[j] = lo[j], hi[j]
+        return tau
+    for j in range(lower.size):
+        if braking[j]:
+            lower[j], upper[j] = v_dec[j], v_dec[j]
+    return 0.0
+
+
+@nb.njit(**JIT)
+def _widest_cap(
+    reach: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    braking: np.ndarray,
+    v_dec: np.ndarray,
+    budget: np.ndarray,
+    triggered: np.ndarray,
+    a_min: np.ndarray,
+    a_max: np.ndarray,
+    dt: float,
+    lo: np.ndarray,
+    hi: np.ndarray,
+) -> float:  # pragma: no cover - compiled
+    """The largest ``τ`` of :func:`capped_travel_fits` on ``[lower, upper]`` (24 bisections), its box in ``lo``, ``hi``.
+
+    0 when no ``τ > 0`` fits (``lo``, ``hi`` then undefined).
+    """
     tau, top = 0.0, 1.0
     for _ in range(24):
         mid = 0.5 * (tau + top)
@@ -253,12 +319,7 @@ def graded_brake_into(
     if tau > 0.0 and capped_travel_fits(
         reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, tau, lo, hi
     ):
-        for j in range(lower.size):
-            lower[j], upper[j] = lo[j], hi[j]
         return tau
-    for j in range(lower.size):
-        if braking[j]:
-            lower[j], upper[j] = v_dec[j], v_dec[j]
     return 0.0
 
 

@@ -38,9 +38,10 @@ IMPROVED_FILTER_OPTIONS: dict[str, dict[str, Any]] = {
     # (docs/control_law.md, docs/task_quality.md)
     "3r": {"redundancy": "lsq"},
     "7r": {"redundancy": "lsq"},
-    # the wall: a speed cap instead of a pin when the stop bound fires, saturation in the null space, and
-    # the centre moved against the self-motion rather than the maximal deceleration (docs/control_law.md)
-    "7r_wall": {"braking": "graded", "redundancy": "sns_full", "displaced": "damped_centre"},
+    # the wall: a speed cap instead of a pin when the stop bound fires, which lets a link at the envelope move
+    # away again (release: 9.5 mm then guaranteed), saturation in the null space, and the centre moved against
+    # the self-motion rather than the maximal deceleration (docs/control_law.md, docs/stop_bound.md)
+    "7r_wall": {"braking": "graded", "release": 0.0095, "redundancy": "sns_full", "displaced": "damped_centre"},
 }
 """This package's options over the paper's, per arm, where `python -m benchmarks.task_quality` measures them better."""
 

@@ -13,8 +13,10 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from rcc_gym.control import JointLimits, RccFilter, braking_displacement, stop_travel_bound
+from rcc_gym.control.filter import _RELEASE
 from rcc_gym.control.obstacles import graded_brake_into
 from rcc_gym.control.sns import saturate_in_null_space, task_scale_of
+from rcc_gym.errors import InvalidConfigError
 from tests.control.test_ivk_and_filter import linear_forward, random_limits
 
 LAM2 = 1e-6
@@ -152,19 +154,21 @@ def test_sns_keeps_the_second_task_of_the_hierarchy() -> None:
     assert with_second.command[0] == pytest.approx(with_second.upper[0], abs=1e-12)
 
 
-def _graded_case(distance: float) -> tuple:
+def _graded_case(distance: float, release: float | None = None, v_prev: tuple[float, ...] = (0.8, -0.6, 0.4)) -> tuple:
     lim = JointLimits.symmetric([3.0] * 3, [1.0] * 3, 5.0)
     dt, envelope = 0.01, 0.01
     reach = np.array([[1.0, 0.6, 0.0]])  # joint 2 does not move the link
-    v_prev = np.array([0.8, -0.6, 0.4])
-    lower, upper = v_prev - 5.0 * dt, v_prev + 5.0 * dt
-    v_dec = np.where(v_prev > 0.0, lower, upper)  # (12)-(13) away from the range limits
+    rows = np.array([[0.5, -0.3, 0.0]])  # (5): joint 0 turning + and joint 1 turning - approach the obstacle
+    v = np.array(v_prev)
+    lower, upper = v - 5.0 * dt, v + 5.0 * dt
+    v_dec = np.where(v > 0.0, np.maximum(lower, 0.0), np.minimum(upper, 0.0))  # (12)-(13) away from the range limits
     braking = np.array([True, True, False])
     d = np.array([distance])
     lo, hi = lower.copy(), upper.copy()
     tau = graded_brake_into(
         reach, lo, hi, braking, v_dec, d, np.array([True]), envelope, lim.a_min, lim.a_max, dt,
-        np.empty(1), np.empty(3), np.empty(3),
+        np.empty(1), np.empty(3), np.empty(3), rows, envelope if release is None else release, np.empty(3),
+        np.empty(3),
     )  # fmt: skip
     return lim, dt, envelope, reach, lower, upper, v_dec, d, lo, hi, tau
 
@@ -184,3 +188,35 @@ def test_graded_braking_is_a_speed_cap_that_keeps_the_travel_bound() -> None:
     assert tau == 0.0
     np.testing.assert_array_equal(lo[:2], v_dec[:2])
     np.testing.assert_array_equal(hi[:2], v_dec[:2])
+
+
+def test_a_released_link_at_the_envelope_may_move_away_only() -> None:
+    """At rest on the envelope no cap fits: pinned, unless ``release`` opens the sides that move the link away."""
+    lim, dt, envelope, reach, lower, upper, v_dec, d, lo, hi, tau = _graded_case(0.01, v_prev=(0.0, 0.0, 0.2))
+    assert tau == 0.0 and np.all(lo[:2] == 0.0) and np.all(hi[:2] == 0.0)  # pinned at rest: frozen
+    release = 0.005
+    *_, lo, hi, tau = _graded_case(0.01, release, v_prev=(0.0, 0.0, 0.2))
+    assert tau < 0.0  # a released cap
+    assert hi[0] == 0.0 and lo[0] < 0.0  # joint 0: only the side that moves the link away
+    assert lo[1] == 0.0 and hi[1] > 0.0  # joint 1: the same, the other way round
+    assert lo[2] == lower[2] and hi[2] == upper[2]  # the joint that does not move the link keeps its interval
+    assert stop_travel_bound(reach, lo, hi, lim, dt)[0] <= d[0] - release  # the invariant with release for e
+    *_, lo, hi, tau = _graded_case(release, release, v_prev=(0.0, 0.0, 0.2))
+    assert tau == 0.0 and np.all(lo[:2] == 0.0) and np.all(hi[:2] == 0.0)  # at the released clearance: pinned
+    # just outside the envelope: the envelope's cap toward the obstacle, a wider one away from it
+    *_, lo, hi, tau = _graded_case(0.0101, release, v_prev=(0.0, 0.0, 0.2))
+    assert tau < 0.0 and 0.0 < hi[0] < -lo[0] and 0.0 < -lo[1] < hi[1]
+    assert stop_travel_bound(reach, lo, hi, lim, dt)[0] <= d[0] - release
+    # moving toward the obstacle, the released side brakes at full deceleration
+    *_, v_dec, _, lo, hi, tau = _graded_case(0.01, release, v_prev=(0.02, 0.0, 0.2))
+    assert tau < 0.0 and hi[0] == v_dec[0] == 0.0 and lo[0] < 0.0
+
+
+def test_release_is_a_clearance_below_the_envelope() -> None:
+    lim = JointLimits.symmetric([3.0] * 3, [1.0] * 3, 5.0)
+    for release, kept in ((0.0, 0.0), (0.004, 0.004), (0.02, 0.01), (None, 0.01)):  # >= envelope: no release
+        flt = RccFilter(lim, 0.01, stop_test="bound", braking="graded", envelope=0.01, release=release)
+        assert flt._cfg[_RELEASE] == kept  # what the compiled brake reads
+    for bad in (-0.001, float("nan"), "5 mm"):
+        with pytest.raises(InvalidConfigError, match="release"):
+            RccFilter(lim, 0.01, stop_test="bound", braking="graded", release=bad)

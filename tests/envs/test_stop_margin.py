@@ -12,7 +12,8 @@ arm brakes from its current command at full deceleration. With the envelope ``e`
 and a start at rest at least ``e`` from the wall, the same induction gives
 ``d_g(k) - B_g(k) >= e``: not triggered, ``d - δ⁺ >= e`` and the step moves the
 link by at most ``δ⁺ - B(k+1)``; triggered, the slack ``d - B`` cannot shrink.
-That is what is asserted. It is recomputed here
+The env's ``release = r < e`` lets a link at the envelope move away under a cap
+that keeps ``d - δ⁺ >= r``, so the margin is ``r``. That is what is asserted. It is recomputed here
 from the MJCF model, the limits and the executed commands alone: ``reach`` from
 the joint anchors and geom bounds (the definition in the docs), the brake by
 stepping the maximal deceleration (12)-(13) until rest, the distances on a
@@ -31,11 +32,14 @@ import mujoco
 import numpy as np
 import pytest
 
+from rcc_gym.envs.registration import DEFAULT_FILTER_OPTIONS
+
 from .helpers import WALL_ID, collision_pairs
 
 N_ENVS = 16
 STEPS = 300
 ENVELOPE = 0.01  # [m] the envelope e of RCC-7R-Wall-v0's filter (PAPER_FILTER_OPTIONS)
+RELEASE = DEFAULT_FILTER_OPTIONS["7r_wall"]["release"]  # [m] the clearance kept by a link leaving the envelope
 SLACK = 1e-9  # [m] floating-point slack on d >= B
 
 
@@ -111,8 +115,8 @@ class Invariant:
         deepest, worst = float(d.min()), float(slack.min())
         assert deepest >= 0.0, f"a link penetrated the wall: {deepest} m"
         k, i, g = np.unravel_index(np.argmin(slack), slack.shape)
-        assert worst >= ENVELOPE - SLACK, (
-            f"d < B + e: step {k}, env {i}, pair {g}: distance {d[k, i, g]:.4f} m, braking travel {b[k, i, g]:.4f} m"
+        assert worst >= RELEASE - SLACK, (
+            f"d < B + r: step {k}, env {i}, pair {g}: distance {d[k, i, g]:.4f} m, braking travel {b[k, i, g]:.4f} m"
         )
         return worst, float(b[slack < ENVELOPE + 0.02].max(initial=0.0))
 

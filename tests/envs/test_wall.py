@@ -99,18 +99,22 @@ def test_link_near_the_wall_at_speed_brakes_at_full_deceleration():
     assert arm.v[1] == pytest.approx(1.5 + arm.limits.a_min[1] * arm.dt)
 
 
-def test_paper_wall_scenario_events():
+@pytest.mark.parametrize("release", ["default", None])
+def test_paper_wall_scenario_events(release: str | None):
     from rcc_gym.paper.figures import wall_events
 
-    env = gym.make("RCC-7R-Wall-v0", max_episode_steps=300)
+    kwargs = {} if release == "default" else {"filter_kwargs": {"release": None}}
+    env = gym.make("RCC-7R-Wall-v0", max_episode_steps=300, **kwargs)
     rec = run_episode(env, make_agent("paper", env))
     events = wall_events(rec)
-    print(events)
     assert rec.costs.sum() == 0.0
     assert events["joint limit reached"] is not None
     assert events["braking near the wall"] is not None
     assert 0.0 <= events["min distance [m]"] < 0.02
-    # the proximal joints stop on the wall while a wrist joint goes on moving
+    if release == "default":  # the release lets the links slide along the wall, 9.5 mm clear at least
+        assert events["min distance [m]"] >= env.get_wrapper_attr("filter").release
+        return
+    # pinned at the envelope: the proximal joints stop on the wall while a wrist joint goes on moving
     settle = events["each DOF at rest from"]
     assert settle["DOF1"] is not None and settle["DOF4"] is not None
     assert settle["DOF7"] is None or settle["DOF7"] > max(settle["DOF1"], settle["DOF4"])

@@ -141,16 +141,35 @@ def test_the_realtime_clock_paces_the_loop_at_dt():
     loop.close()
 
 
-def test_against_the_wall_the_arm_stays_until_reset():
-    # docs/teleop.md: once stopped by the wall, the filtered arm does not follow the target back; Home frees it.
-    loop = TeleopLoop("RCC-7R-Wall-v0")
+def _into_the_wall_and_back(filter_kwargs: dict | None) -> tuple[TeleopLoop, object, np.ndarray, object]:
+    """Drag the target through the wall and back to the start: the state and the velocity at the wall, the end."""
+    loop = TeleopLoop("RCC-7R-Wall-v0", filter_kwargs=filter_kwargs)
     start = tuple(loop.target)
     there = drag([start, (0.3, 0.0, 0.45), (0.75, 0.0, 0.45)], 0.5, loop.dt) + hold(200)
     back = drag([(0.75, 0.0, 0.45), (0.3, 0.0, 0.45), start], 0.5, loop.dt) + hold(300)
-    state = loop.run(ScriptedSource(there + back), max_ticks=len(there) + len(back))
-    assert state.violations == 0 and state.braking == loop.arm.n and state.error > 0.3
-    assert np.all(np.abs(loop.arm.v) < 1e-6)  # at rest (the graded braking's cap leaves rounding, not motion)
+    at_wall = loop.run(ScriptedSource(there), max_ticks=len(there))
+    v_at_wall = loop.arm.v
+    end = loop.run(ScriptedSource(back), max_ticks=loop.ticks + len(back))
+    return loop, at_wall, v_at_wall, end
+
+
+def test_against_the_wall_the_arm_stops_then_follows_the_target_back():
+    # docs/teleop.md: the wall env's release lets a link at the envelope move away again
+    loop, at_wall, _, end = _into_the_wall_and_back(None)
+    assert at_wall.violations == 0 and at_wall.braking == loop.arm.n and at_wall.error > 0.3
+    assert end.violations == 0 and end.error < 0.01 and end.braking == 0
+    release = loop.env.get_wrapper_attr("filter").release
+    assert loop.arm.batch.min_obstacle_distance[0] > release
+    loop.close()
+
+
+def test_without_release_the_arm_stays_against_the_wall_until_reset():
+    loop, at_wall, v_at_wall, end = _into_the_wall_and_back({"release": None})
+    assert at_wall.braking == loop.arm.n and at_wall.error > 0.3
+    assert np.all(np.abs(v_at_wall) < 1e-6)  # at rest (the graded braking's cap leaves rounding, not motion)
+    assert end.violations == 0 and end.braking == loop.arm.n and end.error > 0.3  # pinned: it did not move
     loop.tick([Reset()])
+    start = tuple(loop.target)
     near = (start[0], start[1] + 0.1, start[2])
     state = loop.run(ScriptedSource(drag([start, near], 0.5, loop.dt) + hold(200)), max_ticks=loop.ticks + 220)
     assert state.error < 0.01 and state.braking == 0
