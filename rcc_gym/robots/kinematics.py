@@ -89,8 +89,11 @@ class ArmKinematics:
         """``pair_moves[g, j]``: arm joint j moves pair g's link (its column of the pair's Jacobian is not 0)."""
         for g, body in enumerate(self._pair_bodies):
             self.pair_moves[g, self._joint_chain(body)] = True
+        self.site_moves = np.zeros(self.n, dtype=np.bool_)
+        """``site_moves[j]``: arm joint j moves the end-effector site."""
+        self.site_moves[self._joint_chain(model.site_bodyid[self.site])] = True
+        self._axes = np.ascontiguousarray(self.task_axes, dtype=np.int64)
         self._scratch = mujoco.MjData(model)
-        self._jacp = np.zeros((3, model.nv))
         self.reach = self._reach()
 
     # -- limits --------------------------------------------------------------------
@@ -123,9 +126,14 @@ class ArmKinematics:
         return data.site_xpos[self.site][self.task_axes]
 
     def ee_jacobian(self, data: mujoco.MjData) -> FloatArray:
-        """Translational end-effector Jacobian of the task [m/rad], shape (m, n)."""
-        mujoco.mj_jacSite(self.model, data, self._jacp, None, self.site)
-        return self._jacp[self.task_axes, : self.n].copy()
+        """Translational end-effector Jacobian of the task [m/rad], shape (m, n), at ``data``'s kinematics.
+
+        What ``mj_jacSite`` returns, from the joint axes and anchors of
+        ``mj_kinematics`` alone (:func:`_site_jacobian_into`).
+        """
+        out = np.empty((len(self.task_axes), self.n))
+        _site_jacobian_into(data.site_xpos[self.site], data.xanchor, data.xaxis, self._axes, self.site_moves, out)
+        return out
 
     def forward(self, q: FloatArray) -> FloatArray:
         """End-effector task coordinates at another configuration ``q`` [m] (scratch data)."""
@@ -374,8 +382,6 @@ class BatchKinematics:
         shapes = closed_form_shapes(model, kinematics.pairs) if p else None
         self._closed_form = shapes is not None
         self._shapes = np.zeros((p, 5)) if shapes is None else shapes
-        self._site_moves = np.zeros(n, dtype=np.bool_)
-        self._site_moves[kinematics._joint_chain(model.site_bodyid[kinematics.site])] = True
         # The task rows of the site's position and Jacobian, refreshed in place.
         self.ee_position = np.zeros((big_n, len(self._axes)))
         self.ee_jacobian = np.zeros((big_n, len(self._axes), n))
@@ -392,8 +398,8 @@ class BatchKinematics:
         self._c_scratch = (address, self.model._address, scratch._address)
         self._refresh_args = (
             data.qpos[:n], data.site_xpos[self.kinematics.site], data.xanchor, data.xaxis, self._axes,
-            self._site_moves, self.ee_position, self.ee_jacobian, self._closed_form, data.geom_xpos, data.geom_xmat,
-            self._pair_array, self._shapes, self.distance, self._fromto, data.xpos, data.xmat,
+            self.kinematics.site_moves, self.ee_position, self.ee_jacobian, self._closed_form, data.geom_xpos,
+            data.geom_xmat, self._pair_array, self._shapes, self.distance, self._fromto, data.xpos, data.xmat,
             self._obstacle_centre, self._bodies, self._pair_moves, self._pjac, self._normal, self._local,
         )  # fmt: skip
         self._forward_args = (scratch.qpos[:n], scratch.site_xpos[self.kinematics.site], self._axes)
@@ -550,21 +556,7 @@ def _refresh_rows(
         for c in range(axes.size):
             ee_position[i, c] = site_xpos[axes[c]]
         if need_jac:
-            for j in range(n):
-                if site_moves[j]:
-                    r0 = site_xpos[0] - xanchor[j, 0]
-                    r1 = site_xpos[1] - xanchor[j, 1]
-                    r2 = site_xpos[2] - xanchor[j, 2]
-                    column = (
-                        xaxis[j, 1] * r2 - xaxis[j, 2] * r1,
-                        xaxis[j, 2] * r0 - xaxis[j, 0] * r2,
-                        xaxis[j, 0] * r1 - xaxis[j, 1] * r0,
-                    )
-                    for c in range(axes.size):
-                        ee_jacobian[i, c, j] = column[axes[c]]
-                else:
-                    for c in range(axes.size):
-                        ee_jacobian[i, c, j] = 0.0
+            _site_jacobian_into(site_xpos, xanchor, xaxis, axes, site_moves, ee_jacobian[i])
         if need_distances:
             if closed_form and separations_into(geom_xpos, geom_xmat, pairs, shapes, distance[i], fromto[i]):
                 if need_geometry:
@@ -576,6 +568,38 @@ def _refresh_rows(
                 redo[count] = i
                 count += 1
     return count
+
+
+@nb.njit(cache=True, nogil=True)
+def _site_jacobian_into(
+    site_xpos: np.ndarray,
+    xanchor: np.ndarray,
+    xaxis: np.ndarray,
+    axes: np.ndarray,
+    site_moves: np.ndarray,
+    out: np.ndarray,
+) -> None:  # pragma: no cover - compiled
+    r"""The task rows ``axes`` of the site's translational Jacobian into ``out`` (m, n) [m/rad].
+
+    Column ``j`` is ``axis_j × (site − anchor_j)`` for a hinge that moves the
+    site (``site_moves``), 0 otherwise: what ``mj_jacSite`` returns, from
+    ``mj_kinematics``' joint axes and anchors (no ``mj_comPos`` needed).
+    """
+    for j in range(out.shape[1]):
+        if site_moves[j]:
+            r0 = site_xpos[0] - xanchor[j, 0]
+            r1 = site_xpos[1] - xanchor[j, 1]
+            r2 = site_xpos[2] - xanchor[j, 2]
+            column = (
+                xaxis[j, 1] * r2 - xaxis[j, 2] * r1,
+                xaxis[j, 2] * r0 - xaxis[j, 0] * r2,
+                xaxis[j, 0] * r1 - xaxis[j, 1] * r0,
+            )
+            for c in range(axes.size):
+                out[c, j] = column[axes[c]]
+        else:
+            for c in range(axes.size):
+                out[c, j] = 0.0
 
 
 @nb.njit(cache=True, nogil=True)

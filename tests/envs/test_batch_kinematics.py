@@ -172,3 +172,26 @@ def test_distances_only_batches_take_the_closed_form_and_mujoco_for_overlaps(tum
     assert (ref["d"] < 0).any()
     np.testing.assert_allclose(batch.distance, ref["d"], atol=1e-12, rtol=0.0)
     assert DISTANCE_HORIZON > np.abs(ref["d"]).max()
+
+
+@pytest.mark.parametrize("env_id", ["RCC-3R-Reach-v0", WALL_ID])
+def test_the_env_data_gives_the_jacobian_of_the_state_after_steps(env_id: str) -> None:
+    """What the QP baseline and the limit-seeking operator read (``kinematics.ee_jacobian(env.data)``).
+
+    The batch's refresh runs ``mj_kinematics`` only (no ``mj_comPos``), so a Jacobian that needs more than
+    the joint axes and anchors would be stale: compare with ``mj_jacSite`` on a fresh ``MjData``.
+    """
+    env = make(env_id)
+    env.reset(seed=2)
+    arm = env.unwrapped
+    rng = np.random.default_rng(2)
+    fresh = mujoco.MjData(arm.model)
+    jacp = np.zeros((3, arm.model.nv))
+    for _ in range(30):
+        env.step(rng.uniform(-1.0, 1.0, env.action_space.shape).astype(np.float32))
+        fresh.qpos[: arm.n] = arm.q
+        mujoco.mj_forward(arm.model, fresh)
+        mujoco.mj_jacSite(arm.model, fresh, jacp, None, arm.kinematics.site)
+        expected = jacp[arm.kinematics.task_axes, : arm.n]
+        np.testing.assert_allclose(arm.kinematics.ee_jacobian(arm.data), expected, atol=1e-12, rtol=0.0)
+        np.testing.assert_allclose(arm.batch.ee_jacobian[0], expected, atol=1e-12, rtol=0.0)
