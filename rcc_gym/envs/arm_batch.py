@@ -265,8 +265,8 @@ class ArmBatch:
             raise InvalidActionError(f"{name} must be a real-valued array, got dtype {arr.dtype}")
         if arr.shape != shape:
             raise InvalidActionError(f"{name} must have shape {shape} ({self.action_type}), got {arr.shape}")
-        arr = arr.astype(np.float64)  # a copy: the caller's array is never edited
-        if not _clip_unit_if_finite(arr if arr.ndim == 1 else arr.reshape(-1)):
+        arr = arr.astype(np.float64, order="C")  # a copy: the caller's array is never edited
+        if not _clip_unit_if_finite(arr):
             if arr.ndim == 2:
                 bad = np.flatnonzero(~np.isfinite(arr).all(axis=-1)).tolist()
                 raise InvalidActionError(f"{name} must be finite; rows {bad} are not")
@@ -540,8 +540,9 @@ _NO_PAIRS = np.zeros((0, 0))
 
 
 @nb.njit(cache=True, nogil=True)
-def _clip_unit_if_finite(x: np.ndarray) -> bool:  # pragma: no cover - compiled
-    """Clip ``x`` (flat) to [-1, 1] in place and return True; False, untouched, if an entry is not finite."""
+def _clip_unit_if_finite(array: np.ndarray) -> bool:  # pragma: no cover - compiled
+    """Clip ``array`` (C-contiguous) to [-1, 1] in place and return True; False, untouched, if one is not finite."""
+    x = array.reshape(-1)
     for i in range(x.size):
         if not np.isfinite(x[i]):
             return False

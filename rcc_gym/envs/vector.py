@@ -453,7 +453,7 @@ class ArmReachVectorEnv(VectorEnv):
         _info_columns(distance, costs, self.batch.totals, columns)
         success = distance < self.batch.success_radius
         if envs is everyone and (extra_envs is None or extra_envs is everyone):  # every env reports every key
-            infos: dict[str, Any] = dict(zip(_COLUMN_KEYS, columns, strict=True))
+            infos: dict[str, Any] = dict(zip(_COLUMN_KEYS, columns))  # noqa: B905 - rows of _COLUMN_KEYS
             infos["is_success"] = success
             if extra:  # fresh arrays of this step (the filter's and the obstacle distance)
                 infos.update(extra)
