@@ -9,7 +9,8 @@ filter loop and its three parts (steps 1-2, the forward kinematics at
 ``q_b``, steps 3-4), the execution of the command with its info
 (``execute_command``), inside it the batch's ``execute_one`` and the
 kinematics refresh, and the observation. The state is the one after
-``reset(seed=0)`` and the action a fixed small one (``0.2·`` a sample), so
+``reset(seed=0)`` and the action a fixed small one (``0.2·`` a sample), the
+executed command zero (so that repeating it leaves the state where it is):
 each call does the same work every time; the numbers are µs per call and add
 up to less than the step (the Python between the calls).
 """
@@ -45,6 +46,7 @@ def parts(env_id: str) -> dict[str, float]:
     action = (0.2 * env.action_space.sample()).astype(np.float32)
     checked = arm.check_action(action)
     command, info = maker.command_one(batch, checked)
+    still = np.zeros_like(command)  # executed over and over, a zero command keeps the state where it is
     out = {
         "step": _us(lambda: env.step(action)),
         "filter wrapper step": _us(lambda: wrapper.step(action)),
@@ -56,8 +58,8 @@ def parts(env_id: str) -> dict[str, float]:
         "    steps 3-4": _us(
             lambda: (law._operational_batch if loop._operational else law._joint_batch)(*loop._step_args)
         ),
-        "execute_command": _us(lambda: arm.execute_command(command, info)),
-        "  execute_one": _us(lambda: batch.execute_one(command)),
+        "execute_command": _us(lambda: arm.execute_command(still, info)),
+        "  execute_one": _us(lambda: batch.execute_one(still)),
         "    kinematics refresh": _us(lambda: batch.refresh()),
         "observation": _us(arm._observation),
     }
