@@ -260,11 +260,12 @@ def graded_brake_into(
     """
     for g in range(distance.size):
         budget[g] = distance[g] - envelope
-    tau = _widest_cap(reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, lo, hi)
+    fits = (reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt)
+    tau = _widest_cap(fits, lo, hi)
     if release < envelope:
         for g in range(distance.size):
             budget[g] = distance[g] - release
-        wide = _widest_cap(reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, side_lo, side_hi)
+        wide = _widest_cap(fits, side_lo, side_hi)  # the same, against the new budget
         if wide > 0.0:
             for j in range(lower.size):
                 if not braking[j]:
@@ -275,8 +276,8 @@ def graded_brake_into(
                     elif triggered[g] and rows[g, j] < 0.0:
                         side_lo[j] = lo[j] if tau > 0.0 else max(lower[j], min(v_dec[j], 0.0))
             if capped_travel_fits(
-                reach, side_lo, side_hi, braking, v_dec, budget, triggered, a_min, a_max, dt, 1.0, lo, hi
-            ):  # the box as it is (a cap of τ = 1 leaves it): δ⁺ ≤ d − release
+                reach, side_lo, side_hi, braking, v_dec, budget, triggered, a_min, a_max, dt, 1.0, side_lo, side_hi
+            ):  # δ⁺ ≤ d − release of the box as it is (a cap of τ = 1 leaves it; lo, hi keep the envelope's)
                 for j in range(lower.size):
                     lower[j], upper[j] = side_lo[j], side_hi[j]
                 return -wide
@@ -291,34 +292,21 @@ def graded_brake_into(
 
 
 @nb.njit(**JIT)
-def _widest_cap(
-    reach: np.ndarray,
-    lower: np.ndarray,
-    upper: np.ndarray,
-    braking: np.ndarray,
-    v_dec: np.ndarray,
-    budget: np.ndarray,
-    triggered: np.ndarray,
-    a_min: np.ndarray,
-    a_max: np.ndarray,
-    dt: float,
-    lo: np.ndarray,
-    hi: np.ndarray,
-) -> float:  # pragma: no cover - compiled
-    """The largest ``τ`` of :func:`capped_travel_fits` on ``[lower, upper]`` (24 bisections), its box in ``lo``, ``hi``.
+def _widest_cap(fits: tuple, lo: np.ndarray, hi: np.ndarray) -> float:  # pragma: no cover - compiled
+    """The largest ``τ`` for which :func:`capped_travel_fits` ``(*fits, τ, lo, hi)`` holds, its box in ``lo``, ``hi``.
 
-    0 when no ``τ > 0`` fits (``lo``, ``hi`` then undefined).
+    ``fits``: the arguments of :func:`capped_travel_fits` before ``tau``. 24
+    bisections, the accepted ``τ`` checked; 0 when no ``τ > 0`` fits (``lo``,
+    ``hi`` then undefined).
     """
     tau, top = 0.0, 1.0
     for _ in range(24):
         mid = 0.5 * (tau + top)
-        if capped_travel_fits(reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, mid, lo, hi):
+        if capped_travel_fits(*fits, mid, lo, hi):
             tau = mid
         else:
             top = mid
-    if tau > 0.0 and capped_travel_fits(
-        reach, lower, upper, braking, v_dec, budget, triggered, a_min, a_max, dt, tau, lo, hi
-    ):
+    if tau > 0.0 and capped_travel_fits(*fits, tau, lo, hi):
         return tau
     return 0.0
 
