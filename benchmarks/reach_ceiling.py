@@ -4,6 +4,7 @@
     python -m benchmarks.reach_ceiling --env RCC-7R-Wall-v0 --policy runs/train/ppo-wall-rcc-s0/model.zip
     python -m benchmarks.reach_ceiling --displaced damped_centre --max-episode-steps 1000
     python -m benchmarks.reach_ceiling --displaced damped_centre --batched --episodes 1000
+    python -m benchmarks.reach_ceiling --nearest
 
 A proportional end-effector controller, ``a = clip(gain·(x* − x)/ee_speed, −1, 1)``
 (operational actions, :class:`rcc_gym.agents.ProportionalOperator`), on the
@@ -22,7 +23,12 @@ at the configuration the target was drawn from (an oracle: joint-velocity
 actions ``a = clip(gain·(q* − q)/v_max)``, ``v_min`` for negative steps,
 ``q*`` from ``env.unwrapped.target_configuration``): where it succeeds, a
 path exists that the filter lets through in the episode (where it fails,
-the straight joint path may just run into the wall). With ``--policy``, a trained model is
+the straight joint path may just run into the wall). ``--nearest`` adds a third
+row per filter, ``nearest``: the teacher of ``python -m train --algo bc``
+(:class:`rcc_gym.agents.nearest.NearestConfigurationOperator`), straight in
+joint space to the nearest configuration in the box (and clear of the wall)
+whose end effector is the target, a function of what a policy observes
+where the oracle's ``q*`` is not. With ``--policy``, a trained model is
 evaluated on the same episodes (with its training run's action type), and
 the episodes it and the operational controller solve are compared; every
 row through the filter then uses the filter options of the policy's
@@ -127,6 +133,17 @@ def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: A
         env.close()
 
 
+def nearest_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: Any) -> dict[str, Any]:
+    """The nearest-configuration teacher on the evaluation episodes: the entries of a table row."""
+    from rcc_gym.agents.nearest import NearestConfigurationOperator
+
+    env = gym.make(env_id, action_type="joint_velocity", **env_kwargs)
+    try:
+        return run_episodes(env, [NearestConfigurationOperator(env, seed=0, gain=gain)] * episodes, EVAL_SEED_OFFSET)
+    finally:
+        env.close()
+
+
 def _row(name: str, env_id: str, safety_filter: str, r: dict) -> str:
     p = "–" if r["mean_filter_p"] is None else f"{r['mean_filter_p']:.2f}"
     success = f"{r['success_rate']:.2f}"
@@ -159,6 +176,11 @@ def main(argv: list[str] | None = None) -> None:
         help="run the controller and the policy in the batched env (rcc_gym.evaluation.evaluate_batched: "
         "1000 episodes in seconds); no joint-space rows",
     )
+    parser.add_argument(
+        "--nearest",
+        action="store_true",
+        help="add the nearest-configuration teacher's rows (rcc_gym.agents.nearest; about 0.3 s an episode)",
+    )
     args = parser.parse_args(argv)
     episode_kwargs = {}  # both filters
     if args.max_episode_steps is not None:
@@ -185,6 +207,9 @@ def main(argv: list[str] | None = None) -> None:
                 continue
             oracle = joint_space_ceiling(env_id, args.episodes, args.gain, safety_filter=safety_filter, **kwargs)
             print(_row("joint-space", env_id, safety_filter, oracle), flush=True)
+            if args.nearest:
+                teacher = nearest_ceiling(env_id, args.episodes, args.gain, safety_filter=safety_filter, **kwargs)
+                print(_row("nearest", env_id, safety_filter, teacher), flush=True)
         if args.policy:
             agent = PolicyAgent(gym.make(env_id), args.policy)
             action_kwargs = {"action_type": trained["action_type"]} if "action_type" in trained else {}

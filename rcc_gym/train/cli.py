@@ -21,7 +21,11 @@ Example::
         --timesteps 50000 --seed 0 --out runs/train/sac-3r-none-s0
 
 ``--algo her`` trains SAC with SB3's ``HerReplayBuffer`` on the goal-conditioned
-observation (``observation_type="goal"``, :mod:`rcc_gym.envs.goal`).
+observation (``observation_type="goal"``, :mod:`rcc_gym.envs.goal`). ``--algo bc``
+trains PPO from a policy cloned from a teacher's demonstrations through the
+same filter (the block's ``demonstrations`` key, :mod:`rcc_gym.train.demonstrations`)::
+
+    python -m train --algo bc --env RCC-7R-Reach-v0 --seed 0 --final-eval-episodes 100 --out runs/train/bc-7R-s0
 """
 
 from __future__ import annotations
@@ -38,6 +42,7 @@ import yaml
 from rcc_gym.envs import ACTION_TYPES, COST_KINDS, ENV_IDS, FILTER_NAMES
 from rcc_gym.errors import InvalidConfigError, RccGymError
 from rcc_gym.train.curriculum import greedy_misses, parse_hard_starts
+from rcc_gym.train.demonstrations import DEMONSTRATION_SEED_OFFSET, clone, collect, parse_demonstrations
 from rcc_gym.train.hyperparams import (
     ALGOS,
     load_hyperparams,
@@ -62,7 +67,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--safety-filter", default="rcc", choices=FILTER_NAMES, help="filter around the arm (default %(default)s)"
     )
     p.add_argument(
-        "--action-type", default="operational", choices=ACTION_TYPES, help="the env's action type (default %(default)s)"
+        "--action-type",
+        default=None,
+        choices=ACTION_TYPES,
+        help="the env's action type (default: action_type of the block, else operational)",
     )
     p.add_argument(
         "--timesteps",
@@ -147,6 +155,51 @@ def _check_her(env_kwargs: dict[str, Any], vec_env: str, action_repeat: int) -> 
         )
 
 
+def _clone_demonstrations(
+    model: Any, args: argparse.Namespace, options: dict[str, Any], env_kwargs: dict[str, Any], gamma: float
+) -> dict[str, Any]:
+    """Collect the teacher's demonstrations, clone them into ``model``'s policy; what it did, for the metrics.
+
+    The cloned policy (before any PPO update) is evaluated on the final
+    evaluation's episodes in the batched env (:func:`rcc_gym.evaluation.evaluate_batched`).
+    """
+    from rcc_gym.evaluation import evaluate_batched
+
+    demos = collect(
+        args.env,
+        options["episodes"],
+        args.seed + DEMONSTRATION_SEED_OFFSET,
+        gain=options["gain"],
+        starts=options["starts"],
+        gamma=gamma,
+        **env_kwargs,
+    )
+    fit = clone(
+        model.policy,
+        demos,
+        epochs=options["epochs"],
+        batch_size=options["batch_size"],
+        learning_rate=options["learning_rate"],
+        log_std=options["log_std"],
+        seed=args.seed,
+    )
+    student = evaluate_batched(model, args.env, args.final_eval_episodes, args.seed + EVAL_SEED_OFFSET, **env_kwargs)
+    return {
+        **options,
+        "samples": int(demos.actions.shape[0]),
+        "teacher_success_rate": float(demos.successes.mean()),
+        "solver_found": float(demos.solved.mean()),
+        "violating_steps": demos.violating_steps,
+        "collect_wall_clock_s": round(demos.wall_clock_s, 2),
+        "clone_action_mse": fit["action_mse"],
+        "clone_value_mse": fit["value_mse"],
+        "clone_wall_clock_s": round(fit["wall_clock_s"], 2),
+        "cloned_success_rate": student["success_rate"],
+        "cloned_mean_final_distance": student["mean_final_distance"],
+        "cloned_violating_steps": student["violating_steps"],
+    }
+
+
 def train(args: argparse.Namespace) -> dict[str, Any]:
     """Train as ``args`` says, write the outputs into ``args.out`` and return the metrics.
 
@@ -171,6 +224,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from rcc_gym.agents.normalization import ObservationNormalizer
     from rcc_gym.envs.sb3 import make_sb3_vec_env
     from rcc_gym.train.callbacks import CostEvalCallback, ViolationCounter
+    from rcc_gym.train.features import WithoutJointVelocities
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "checkpoint_freq"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
@@ -201,7 +255,14 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     hard_starts = parse_hard_starts(block.get("hard_starts"))
     if hard_starts is not None and vec_env != "batched":
         raise InvalidConfigError("hard_starts needs vec_env: batched (the batched env replays the pool)")
-    env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
+    action_type = args.action_type or block.get("action_type", "operational")
+    if action_type not in ACTION_TYPES:
+        raise InvalidConfigError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
+    args.action_type = action_type  # recorded in config.yml as used
+    demonstrations = parse_demonstrations(block.get("demonstrations"))
+    if demonstrations is not None and (vec_env != "batched" or action_type != "joint_velocity"):
+        raise InvalidConfigError("demonstrations need vec_env: batched and action_type: joint_velocity")
+    env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": action_type}
     env_kwargs |= block.get("env_kwargs") or {}
     algo_cls = {"ppo": PPO, "sac": SAC}[model_class(args.algo, block)]
     algo_kwargs = to_algo_kwargs(algo_cls, block)
@@ -238,9 +299,17 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
     if normalize is not None:
         venv = VecNormalize(venv, **normalize)
+    if demonstrations is not None:  # the actor must not copy the last command (rcc_gym.train.features)
+        algo_kwargs["policy_kwargs"] = dict(algo_kwargs.get("policy_kwargs") or {}) | {
+            "features_extractor_class": WithoutJointVelocities,
+            "features_extractor_kwargs": {"n": int(venv.get_attr("n")[0])},
+        }
     model = algo_cls(
         block.get("policy", "MlpPolicy"), venv, seed=args.seed, device=args.device, verbose=args.verbose, **algo_kwargs
     )
+    demo_record = None
+    if demonstrations is not None:
+        demo_record = _clone_demonstrations(model, args, demonstrations, env_kwargs, float(block.get("gamma", 0.99)))
     # Saved in the .zip: PolicyAgent holds each action as long, and scales observations as in training.
     model.action_repeat = action_repeat
     if normalize is not None and venv.norm_obs:
@@ -291,6 +360,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "fps": round(model.num_timesteps / wall_clock, 1) if wall_clock > 0 else None,
         "interrupted": interrupted,
         "hard_starts": pool_record,
+        "demonstrations": demo_record,
         "final_success_rate": final["success_rate"],
         "mean_final_distance": final["mean_final_distance"],
         "violations_train": {k: counter.counts[k] for k in COST_KINDS},

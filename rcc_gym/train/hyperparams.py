@@ -19,6 +19,12 @@ key                       meaning
                           ``"dict(norm_obs=True, norm_reward=False)"`` string; ``gamma``
                           is the block's. Default ``false``.
 ``model_class``           the SB3 algorithm of a ``her`` block: ``sac`` (:data:`MODEL_CLASSES`)
+``action_type``           the env's action type when ``--action-type`` is not given (default
+                          ``operational``)
+``demonstrations``        ``{episodes: E, epochs: K, log_std: s, ...}``: behaviour cloning of
+                          a teacher before training (:mod:`rcc_gym.train.demonstrations`,
+                          whose ``DEFAULTS`` name every entry); PPO with ``vec_env: batched``
+                          and joint-velocity actions only. Default none.
 ``hard_starts``           ``{episodes: E, fraction: f}``: a start curriculum
                           (:mod:`rcc_gym.train.curriculum`): training resets replay, with
                           probability ``f``, the episodes among ``E`` that a greedy
@@ -34,7 +40,8 @@ which needs ``env_kwargs: {observation_type: goal}``) and
 ``replay_buffer_kwargs`` is parsed as ``policy_kwargs`` is.
 
 The ``her`` blocks are SAC (``model_class``) with SB3's ``HerReplayBuffer`` on
-the goal-conditioned observation (:mod:`rcc_gym.envs.goal`).
+the goal-conditioned observation (:mod:`rcc_gym.envs.goal`). The ``bc`` blocks
+are PPO started from a policy cloned from demonstrations (``demonstrations``).
 """
 
 from __future__ import annotations
@@ -50,8 +57,9 @@ import yaml
 
 from rcc_gym.errors import InvalidConfigError
 
-ALGOS = ("ppo", "sac", "her")
-"""Algorithms this package trains (blocks of the file): ``her`` is an off-policy algorithm with HER."""
+ALGOS = ("ppo", "sac", "her", "bc")
+"""Algorithms this package trains (blocks of the file): ``her`` is an off-policy algorithm with HER,
+``bc`` PPO after behaviour cloning."""
 
 MODEL_CLASSES = ("sac",)
 """Values of a ``her`` block's ``model_class``."""
@@ -69,6 +77,8 @@ OWN_KEYS = (
     "normalize",
     "hard_starts",
     "model_class",
+    "action_type",
+    "demonstrations",
 )
 """Keys of a block that are not passed to the algorithm's constructor."""
 
@@ -163,7 +173,7 @@ def to_algo_kwargs(algo_cls: type, block: dict[str, Any]) -> dict[str, Any]:
 
 
 def model_class(algo: str, block: dict[str, Any]) -> str:
-    """The SB3 algorithm of ``algo``'s block: ``algo`` itself, or a ``her`` block's ``model_class``.
+    """The SB3 algorithm of ``algo``'s block: ``algo`` itself, ``ppo`` for ``bc``, or a ``her`` block's ``model_class``.
 
     Raises:
         HyperparamsError: a ``her`` block without a ``model_class`` of :data:`MODEL_CLASSES`,
@@ -173,7 +183,7 @@ def model_class(algo: str, block: dict[str, Any]) -> str:
     if algo != "her":
         if value is not None:
             raise HyperparamsError(f"model_class is a key of her blocks, not of {algo!r} blocks")
-        return algo
+        return "ppo" if algo == "bc" else algo
     if value not in MODEL_CLASSES:
         raise HyperparamsError(f"her: model_class must be one of {MODEL_CLASSES}, got {value!r}")
     return str(value)

@@ -105,3 +105,40 @@ her:
     <<: *her
   RCC-7R-Wall-v0:
     <<: *her
+
+# Behaviour cloning, then PPO (--algo bc): joint-velocity actions; before training, a teacher
+# (rcc_gym.agents.nearest: straight in joint space to the nearest configuration inside the box,
+# and clear of the wall, whose end effector is the target, solved once per episode) runs through
+# the training filter on `episodes` fresh episodes; the policy's mean action is fitted to the
+# teacher's and its value to the teacher's discounted returns (rcc_gym.train.demonstrations), its
+# log_std set small, and PPO fine-tunes it. The networks do not see the joint velocities (the
+# last command; rcc_gym.train.features): cloned with them, the policy copies its own last action.
+# Filter options: each env's defaults, plus the PPO recipe's damped centre on the reach arms.
+# Results: docs/rl.md, "Behaviour cloning, then PPO".
+bc:
+  RCC-7R-Reach-v0: &bc
+    n_timesteps: 3000000
+    policy: MlpPolicy
+    vec_env: batched
+    n_envs: 64
+    n_steps: 64
+    batch_size: 512
+    n_epochs: 10
+    learning_rate: lin_1e-4
+    gamma: 0.99
+    gae_lambda: 0.95
+    clip_range: 0.2
+    ent_coef: 0.0
+    max_grad_norm: 0.5
+    policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
+    action_type: joint_velocity
+    demonstrations: {episodes: 2048, epochs: 20, batch_size: 2048, log_std: -2.0}
+    env_kwargs:
+      success_bonus: 1.0
+      filter_kwargs: {displaced: damped_centre}
+  RCC-3R-Reach-v0:
+    <<: *bc
+  RCC-7R-Wall-v0:
+    <<: *bc
+    env_kwargs:
+      success_bonus: 0.1

@@ -248,6 +248,7 @@ def train_rllib(args: argparse.Namespace) -> dict[str, Any]:
     timesteps = int(args.timesteps if args.timesteps is not None else block.get("n_timesteps", 100_000))
     settings = ppo_settings(block, timesteps, env_runners)
     eval_freq = args.eval_freq or max(timesteps // 10, 1)
+    args.action_type = args.action_type or "operational"
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": args.action_type}
     env_kwargs |= block.get("env_kwargs") or {}
 
