@@ -183,21 +183,53 @@ def _clone_demonstrations(
         log_std=options["log_std"],
         seed=args.seed,
     )
+    fits = [fit]
+    teacher = demos
+    for r in range(options["dagger_rounds"]):  # DAgger: the student's states, the teacher's labels
+        demos = demos + collect(
+            args.env,
+            options["dagger_episodes"],
+            args.seed + DEMONSTRATION_SEED_OFFSET + options["episodes"] + r * options["dagger_episodes"],
+            gain=options["gain"],
+            gamma=gamma,
+            student=model,
+            every=options["dagger_every"],
+            **env_kwargs,
+        )
+        fit = clone(
+            model.policy,
+            demos,
+            epochs=options["dagger_epochs"],
+            batch_size=options["batch_size"],
+            learning_rate=options["learning_rate"],
+            log_std=options["log_std"],
+            seed=args.seed + 1 + r,
+        )
+        fits.append(fit)
     student = evaluate_batched(model, args.env, args.final_eval_episodes, args.seed + EVAL_SEED_OFFSET, **env_kwargs)
     return {
         **options,
+        "teacher_samples": int(teacher.actions.shape[0]),
         "samples": int(demos.actions.shape[0]),
-        "teacher_success_rate": float(demos.successes.mean()),
-        "solver_found": float(demos.solved.mean()),
+        "teacher_success_rate": float(teacher.successes.mean()),
+        "solver_found": float(teacher.solved.mean()),
         "violating_steps": demos.violating_steps,
         "collect_wall_clock_s": round(demos.wall_clock_s, 2),
         "clone_action_mse": fit["action_mse"],
         "clone_value_mse": fit["value_mse"],
-        "clone_wall_clock_s": round(fit["wall_clock_s"], 2),
+        "clone_wall_clock_s": round(sum(f["wall_clock_s"] for f in fits), 2),
+        "dagger_student_success_rate": [float(x) for x in _round_successes(demos, teacher, options)],
         "cloned_success_rate": student["success_rate"],
         "cloned_mean_final_distance": student["mean_final_distance"],
         "cloned_violating_steps": student["violating_steps"],
     }
+
+
+def _round_successes(demos: Any, teacher: Any, options: dict[str, Any]) -> list[float]:
+    """The student's success rate in each DAgger round (its episodes follow the teacher's in ``demos``)."""
+    own = demos.successes[teacher.successes.shape[0] :]
+    size = options["dagger_episodes"]
+    return [float(own[i : i + size].mean()) for i in range(0, own.shape[0], size)]
 
 
 def train(args: argparse.Namespace) -> dict[str, Any]:

@@ -45,9 +45,16 @@ DEFAULTS: dict[str, Any] = {
     "batch_size": 1024,
     "learning_rate": 1e-3,
     "log_std": -2.0,
+    "dagger_rounds": 0,
+    "dagger_episodes": 256,
+    "dagger_every": 10,
+    "dagger_epochs": 5,
 }
 """The ``demonstrations`` key's entries and their defaults: episodes, the teacher's joint gain [1/s],
-the solver's random starts, and the cloning's epochs, minibatch, Adam step and final ``log_std``."""
+the solver's random starts, the cloning's epochs, minibatch, Adam step and final ``log_std``; then
+``dagger_rounds`` rounds of DAgger, each running the student on ``dagger_episodes`` episodes,
+labelling one step in ``dagger_every`` (:func:`collect` with a ``student``) and cloning the
+union again for ``dagger_epochs`` epochs."""
 
 
 @dataclass(frozen=True)
@@ -72,6 +79,18 @@ class Demonstrations:
     violating_steps: int
     wall_clock_s: float
 
+    def __add__(self, other: Demonstrations) -> Demonstrations:
+        """Both sets of steps and episodes in one (DAgger's aggregation)."""
+        return Demonstrations(
+            np.concatenate([self.observations, other.observations]),
+            np.concatenate([self.actions, other.actions]),
+            np.concatenate([self.returns, other.returns]),
+            np.concatenate([self.successes, other.successes]),
+            np.concatenate([self.solved, other.solved]),
+            self.violating_steps + other.violating_steps,
+            self.wall_clock_s + other.wall_clock_s,
+        )
+
 
 def parse_demonstrations(value: Any) -> dict[str, Any] | None:
     """The ``demonstrations`` key of a block, with :data:`DEFAULTS` filled in; ``None`` when absent or false."""
@@ -87,12 +106,14 @@ def parse_demonstrations(value: Any) -> dict[str, Any] | None:
     out = DEFAULTS | value
     if out["teacher"] not in TEACHERS:
         raise InvalidConfigError(f"demonstrations.teacher must be one of {TEACHERS}, got {out['teacher']!r}")
-    for key in ("episodes", "epochs", "batch_size"):
+    for key in ("episodes", "epochs", "batch_size", "dagger_episodes", "dagger_every", "dagger_epochs"):
         v = out[key]
         if isinstance(v, bool) or not isinstance(v, int) or v < 1:
             raise InvalidConfigError(f"demonstrations.{key} must be an integer >= 1, got {v!r}")
-    if isinstance(out["starts"], bool) or not isinstance(out["starts"], int) or out["starts"] < 0:
-        raise InvalidConfigError(f"demonstrations.starts must be an integer >= 0, got {out['starts']!r}")
+    for key in ("starts", "dagger_rounds"):
+        v = out[key]
+        if isinstance(v, bool) or not isinstance(v, int) or v < 0:
+            raise InvalidConfigError(f"demonstrations.{key} must be an integer >= 0, got {v!r}")
     for key in ("gain", "learning_rate"):
         v = out[key]
         if isinstance(v, bool) or not isinstance(v, int | float) or not v > 0.0:
@@ -110,12 +131,21 @@ def collect(
     starts: int = DEFAULTS["starts"],
     gamma: float = 0.99,
     num_envs: int = 64,
+    student: Any = None,
+    every: int = 10,
     **env_kwargs: Any,
 ) -> Demonstrations:
     """Run the nearest-configuration teacher on ``episodes`` episodes seeded ``seed + i`` (module docstring).
 
     ``env_kwargs`` are the training env's (``safety_filter``, ``filter_kwargs``,
     ``success_bonus``...); the action type must be ``"joint_velocity"``.
+
+    With a ``student`` (an SB3 model), the student acts (deterministically)
+    and one step in ``every`` is labelled with the teacher's action from
+    the state the student reached: the nearest configuration solved again
+    from there, seeded with the current configuration and the one solved
+    at reset (DAgger: the states the student visits, the teacher's labels).
+    The returns are then the student's.
     """
     if env_kwargs.get("action_type") != "joint_velocity":
         raise InvalidConfigError(
@@ -123,6 +153,10 @@ def collect(
         )
     if not 0.0 <= gamma <= 1.0:
         raise InvalidConfigError(f"gamma must be in [0, 1], got {gamma!r}")
+    if isinstance(every, bool) or not isinstance(every, int) or every < 1:
+        raise InvalidConfigError(f"every must be an integer >= 1, got {every!r}")
+    if student is not None:
+        from rcc_gym.agents.normalization import predict
     t0 = time.perf_counter()
     obs_rows, act_rows, ret_rows, successes, solved, violating = [], [], [], [], [], 0
     rng = np.random.default_rng(seed)
@@ -139,19 +173,29 @@ def collect(
         o = np.empty((steps, *obs.shape), np.float32)
         a = np.empty((steps, venv.num_envs, arm.n), np.float32)
         r = np.empty((steps, venv.num_envs))
+        local = NearestSolver(arm.batch.kinematics, arm.limits, starts=0)
         for k in range(steps):
             o[k] = obs
-            a[k] = straight_action(arm.q, goals, arm.limits, gain)
-            obs, r[k], _, _, info = venv.step(a[k])
+            if student is None:
+                a[k] = straight_action(arm.q, goals, arm.limits, gain)
+                obs, r[k], _, _, info = venv.step(a[k])
+            else:
+                if k % every == 0:
+                    q = arm.q
+                    for i in range(venv.num_envs):
+                        near = local.solve(q[i], targets[i], goals[i], rng)
+                        a[k, i] = straight_action(q[i], goals[i] if near is None else near, arm.limits, gain)
+                obs, r[k], _, _, info = venv.step(predict(student, obs))
             violating += int(np.count_nonzero(info["cost"] > 0.0))
         g = r[-1] / (1.0 - gamma) if gamma < 1.0 else r[-1] * 0.0
         ret = np.empty_like(r)
         for k in range(steps - 1, -1, -1):
             g = r[k] + gamma * g
             ret[k] = g
-        obs_rows.append(o.reshape(-1, obs.shape[-1]))
-        act_rows.append(a.reshape(-1, arm.n))
-        ret_rows.append(ret.reshape(-1))
+        keep = slice(None) if student is None else slice(None, None, every)
+        obs_rows.append(o[keep].reshape(-1, obs.shape[-1]))
+        act_rows.append(a[keep].reshape(-1, arm.n))
+        ret_rows.append(ret[keep].reshape(-1))
         successes += info["is_success"].tolist()
     return Demonstrations(
         np.concatenate(obs_rows),

@@ -117,14 +117,15 @@ her:
 # Results: docs/rl.md, "Behaviour cloning, then PPO".
 bc:
   RCC-7R-Reach-v0: &bc
-    n_timesteps: 3000000
+    n_timesteps: 2000000
     policy: MlpPolicy
     vec_env: batched
     n_envs: 64
     n_steps: 64
     batch_size: 512
     n_epochs: 10
-    learning_rate: lin_1e-4
+    learning_rate: lin_3e-5     # small steps and an early stop: at lin_1e-4 PPO drifted off the clone
+    target_kl: 0.01
     gamma: 0.99
     gae_lambda: 0.95
     clip_range: 0.2
@@ -132,7 +133,7 @@ bc:
     max_grad_norm: 0.5
     policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
     action_type: joint_velocity
-    demonstrations: {episodes: 2048, epochs: 20, batch_size: 2048, log_std: -2.0}
+    demonstrations: {episodes: 3072, epochs: 25, batch_size: 2048, log_std: -2.0, gain: 20.0}
     env_kwargs:
       success_bonus: 1.0
       filter_kwargs: {displaced: damped_centre}

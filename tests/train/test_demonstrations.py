@@ -114,3 +114,18 @@ def test_bc_needs_joint_velocity_actions(tmp_path: Path, capsys: pytest.CaptureF
     with pytest.raises(SystemExit):
         main(argv)
     assert "joint_velocity" in capsys.readouterr().err
+
+
+def test_dagger_labels_the_student_s_states_with_the_teacher_s_action(demos) -> None:
+    venv = make_sb3_vec_env(ENV, 2, seed=0, **JV)
+    kwargs = {"net_arch": {"pi": [32, 32], "vf": [32, 32]}, "features_extractor_class": WithoutJointVelocities}
+    model = PPO("MlpPolicy", venv, policy_kwargs=kwargs | {"features_extractor_kwargs": {"n": 3}}, seed=0)
+    own = collect(ENV, 2, seed=3_000_100, num_envs=2, student=model, every=30, **JV)
+    assert own.observations.shape == (2 * 10, 12) and own.actions.shape == (20, 3)
+    assert own.violating_steps == 0
+    # an untrained student does not reach; the labels are the teacher's straight action from where it is
+    assert not own.successes.any()
+    assert np.all(np.abs(own.actions) <= 1.0) and np.abs(own.actions).max() > 0.1
+    both = demos + own
+    assert both.actions.shape[0] == demos.actions.shape[0] + 20 and both.successes.shape == (6,)
+    venv.close()
