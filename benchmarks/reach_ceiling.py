@@ -24,7 +24,7 @@ actions ``a = clip(gain·(q* − q)/v_max)``, ``v_min`` for negative steps,
 ``q*`` from ``env.unwrapped.target_configuration``): where it succeeds, a
 path exists that the filter lets through in the episode (where it fails,
 the straight joint path may just run into the wall). ``--nearest`` adds a third
-row per filter, ``nearest``: the teacher of ``python -m train --algo bc``
+row per filter, ``nearest``: the teacher of ``python -m train --algo bc`` (its gain, 20/s)
 (:class:`rcc_gym.agents.nearest.NearestConfigurationOperator`), straight in
 joint space to the nearest configuration in the box (and clear of the wall)
 whose end effector is the target, a function of what a policy observes
@@ -133,10 +133,15 @@ def joint_space_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: A
         env.close()
 
 
-def nearest_ceiling(env_id: str, episodes: int, gain: float, **env_kwargs: Any) -> dict[str, Any]:
-    """The nearest-configuration teacher on the evaluation episodes: the entries of a table row."""
-    from rcc_gym.agents.nearest import NearestConfigurationOperator
+def nearest_ceiling(env_id: str, episodes: int, gain: float | None = None, **env_kwargs: Any) -> dict[str, Any]:
+    """The nearest-configuration teacher on the evaluation episodes: the entries of a table row.
 
+    ``gain`` [1/s]: the teacher's joint gain, that of ``python -m train --algo bc`` by default.
+    """
+    from rcc_gym.agents.nearest import NearestConfigurationOperator
+    from rcc_gym.train.demonstrations import DEFAULTS
+
+    gain = DEFAULTS["gain"] if gain is None else gain
     env = gym.make(env_id, action_type="joint_velocity", **env_kwargs)
     try:
         return run_episodes(env, [NearestConfigurationOperator(env, seed=0, gain=gain)] * episodes, EVAL_SEED_OFFSET)
@@ -208,7 +213,7 @@ def main(argv: list[str] | None = None) -> None:
             oracle = joint_space_ceiling(env_id, args.episodes, args.gain, safety_filter=safety_filter, **kwargs)
             print(_row("joint-space", env_id, safety_filter, oracle), flush=True)
             if args.nearest:
-                teacher = nearest_ceiling(env_id, args.episodes, args.gain, safety_filter=safety_filter, **kwargs)
+                teacher = nearest_ceiling(env_id, args.episodes, safety_filter=safety_filter, **kwargs)
                 print(_row("nearest", env_id, safety_filter, teacher), flush=True)
         if args.policy:
             agent = PolicyAgent(gym.make(env_id), args.policy)

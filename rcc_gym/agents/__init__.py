@@ -1,4 +1,4 @@
-"""Scripted operators (adversaries, a greedy controller) and trained policies, by name.
+"""Scripted operators (adversaries, a greedy controller, a teacher) and trained policies, by name.
 
 The paper's operator, ``"paper"``, lives with the rest of the paper in
 :mod:`rcc_gym.paper.operators`; :func:`make_agent` knows it by name too.
@@ -26,6 +26,7 @@ from rcc_gym.errors import InvalidConfigError
 
 def operators() -> dict[str, type[Operator]]:
     """The scripted operators by name, the paper's among them."""
+    from rcc_gym.agents.nearest import NearestConfigurationOperator
     from rcc_gym.paper.operators import PaperOperator  # imported here: rcc_gym.paper builds on this package
 
     return {
@@ -35,6 +36,7 @@ def operators() -> dict[str, type[Operator]]:
         "bangbang": BangBangOperator,
         "limit_seeker": LimitSeekerOperator,
         "proportional": ProportionalOperator,
+        "nearest": NearestConfigurationOperator,  # joint-velocity or hybrid actions
     }
 
 

@@ -42,6 +42,9 @@ from rcc_gym.robots.kinematics import ArmKinematics
 TOLERANCE = 1e-4
 """A solution counts when its end effector is within this distance [m] of the target."""
 
+TEACHER_GAIN = 20.0
+"""The teacher's joint gain [1/s]: a clone's residual action error ``ε`` leaves it ``ε·v_max/gain`` short."""
+
 
 @dataclass(frozen=True)
 class NearestSolver:
@@ -186,7 +189,7 @@ class NearestConfigurationOperator(Operator):
         self,
         env: gym.Env,
         seed: int | None = None,
-        gain: float = 5.0,
+        gain: float = TEACHER_GAIN,
         ee_gain: float = 5.0,
         solver: NearestSolver | None = None,
     ) -> None:
@@ -198,7 +201,9 @@ class NearestConfigurationOperator(Operator):
             )
         for name, value, low in (("gain", gain, 0.0), ("ee_gain", ee_gain, -1.0)):
             if isinstance(value, bool) or not isinstance(value, int | float) or not value > low:
-                raise InvalidConfigError(f"{name} must be a number {'> 0' if low == 0 else '>= 0'} [1/s], got {value!r}")
+                raise InvalidConfigError(
+                    f"{name} must be a number {'> 0' if low == 0 else '>= 0'} [1/s], got {value!r}"
+                )
         self.gain, self.ee_gain = float(gain), float(ee_gain)
         self.solver = solver or NearestSolver(arm.kinematics, arm.limits)
         self.goal: FloatArray | None = None

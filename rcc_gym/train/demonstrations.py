@@ -26,7 +26,7 @@ from typing import Any
 
 import numpy as np
 
-from rcc_gym.agents.nearest import NearestSolver, straight_action
+from rcc_gym.agents.nearest import TEACHER_GAIN, NearestSolver, straight_action
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.evaluation import batched_episodes
 
@@ -39,7 +39,7 @@ TEACHERS = ("nearest",)
 DEFAULTS: dict[str, Any] = {
     "teacher": "nearest",
     "episodes": 1024,
-    "gain": 5.0,
+    "gain": TEACHER_GAIN,
     "starts": 4,
     "epochs": 30,
     "batch_size": 1024,
@@ -149,7 +149,8 @@ def collect(
     """
     if env_kwargs.get("action_type") != "joint_velocity":
         raise InvalidConfigError(
-            f"the nearest-configuration teacher needs action_type='joint_velocity', got {env_kwargs.get('action_type')!r}"
+            "the nearest-configuration teacher needs action_type='joint_velocity', "
+            f"got {env_kwargs.get('action_type')!r}"
         )
     if not 0.0 <= gamma <= 1.0:
         raise InvalidConfigError(f"gamma must be in [0, 1], got {gamma!r}")
@@ -248,7 +249,10 @@ def clone(
                 latent_pi, latent_vf = policy.mlp_extractor(features)
             else:
                 pi_f, vf_f = features
-                latent_pi, latent_vf = policy.mlp_extractor.forward_actor(pi_f), policy.mlp_extractor.forward_critic(vf_f)
+                latent_pi, latent_vf = (
+                    policy.mlp_extractor.forward_actor(pi_f),
+                    policy.mlp_extractor.forward_critic(vf_f),
+                )
             mean = policy.action_net(latent_pi)
             value = policy.value_net(latent_vf).squeeze(-1)
             la = torch.mean((mean - act[idx]) ** 2)

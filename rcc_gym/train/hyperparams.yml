@@ -133,7 +133,7 @@ bc:
     max_grad_norm: 0.5
     policy_kwargs: "dict(net_arch=dict(pi=[256, 256], vf=[256, 256]))"
     action_type: joint_velocity
-    demonstrations: {episodes: 3072, epochs: 25, batch_size: 2048, log_std: -2.0, gain: 20.0}
+    demonstrations: {episodes: 3072, epochs: 25, batch_size: 2048, log_std: -2.0}
     env_kwargs:
       success_bonus: 1.0
       filter_kwargs: {displaced: damped_centre}
