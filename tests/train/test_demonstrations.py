@@ -56,7 +56,7 @@ def test_clone_fits_the_teacher_and_sets_the_spread(demos) -> None:
             return float(((model.policy.get_distribution(obs).distribution.mean - act) ** 2).mean())
 
     before = mse()
-    fit = clone(model.policy, demos, epochs=20, batch_size=256, log_std=-1.5)
+    fit = clone(model.policy, demos, epochs=100, batch_size=256, log_std=-1.5)
     after = mse()
     assert after == pytest.approx(fit["action_mse"], rel=0.5)
     assert after < 0.5 * before
@@ -129,3 +129,21 @@ def test_dagger_labels_the_student_s_states_with_the_teacher_s_action(demos) -> 
     both = demos + own
     assert both.actions.shape[0] == demos.actions.shape[0] + 20 and both.successes.shape == (6,)
     venv.close()
+
+
+def test_bc_recipe_in_the_docs_is_the_file() -> None:
+    from rcc_gym.train.hyperparams import load_hyperparams
+
+    docs = (Path(__file__).resolve().parents[2] / "docs" / "rl.md").read_text()
+    section = " ".join(docs.split("## Behaviour cloning, then PPO", 1)[1].split("\n## ", 1)[0].split())
+    for env_id in ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0"):
+        block = load_hyperparams("bc", env_id)
+        d = parse_demonstrations(block["demonstrations"])
+        assert (d["episodes"], d["epochs"], d["batch_size"], d["log_std"], d["gain"]) == (3072, 25, 2048, -2.0, 20.0)
+        assert (block["n_timesteps"], block["learning_rate"], block["target_kl"]) == (2_000_000, "lin_3e-5", 0.01)
+        assert block["action_type"] == "joint_velocity"
+    assert "3072 fresh episodes" in section and "25 epochs of minibatches of 2048" in section
+    assert "`log_std` to −2" in section and "2 M steps" in section and "`target_kl=0.01`" in section
+    assert "decaying from 3e-5" in section and "`20·(q_n − q)`" in section
+    wall = parse_demonstrations(load_hyperparams("bc", "RCC-7R-Wall-v0")["demonstrations"])
+    assert (wall["episodes"], wall["starts"]) == (2048, 2)
