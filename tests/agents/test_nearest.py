@@ -102,3 +102,12 @@ def test_teacher_rejects_operational_actions_and_bad_gains() -> None:
     with pytest.raises(InvalidConfigError, match="starts"):
         NearestSolver(arm.kinematics, arm.limits, starts=-1)
     env.close()
+
+
+def test_reach_ceiling_prints_the_teacher_s_rows(capsys: pytest.CaptureFixture) -> None:
+    from benchmarks.reach_ceiling import main as ceiling_main
+
+    ceiling_main(["--env", "RCC-3R-Reach-v0", "--episodes", "2", "--nearest"])
+    rows = [line.split("|") for line in capsys.readouterr().out.splitlines() if "| nearest |" in line]
+    assert [row[3].strip() for row in rows] == ["rcc", "none"]
+    assert rows[0][4].strip().startswith("1.00") and rows[0][7].strip() == "0"  # solved, no violation
