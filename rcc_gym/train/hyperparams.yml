@@ -139,9 +139,9 @@ bc:
       filter_kwargs: {displaced: damped_centre}
   RCC-3R-Reach-v0:
     <<: *bc
-  RCC-7R-Wall-v0:          # the solver checks the wall's distances too: fewer episodes, starts and steps for 30 min
+  RCC-7R-Wall-v0:          # the solver checks the wall's distances too: fewer starts and steps for 30 min
     <<: *bc
     n_timesteps: 500000
-    demonstrations: {episodes: 2048, starts: 2, epochs: 25, batch_size: 2048, log_std: -2.0}
+    demonstrations: {episodes: 3072, starts: 2, epochs: 25, batch_size: 2048, log_std: -2.0}
     env_kwargs:            # the env's default filter options (damped centre among them)
       success_bonus: 0.1

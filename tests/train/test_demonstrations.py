@@ -146,4 +146,4 @@ def test_bc_recipe_in_the_docs_is_the_file() -> None:
     assert "`log_std` to −2" in section and "2 M steps" in section and "`target_kl=0.01`" in section
     assert "decaying from 3e-5" in section and "`20·(q_n − q)`" in section
     wall = parse_demonstrations(load_hyperparams("bc", "RCC-7R-Wall-v0")["demonstrations"])
-    assert (wall["episodes"], wall["starts"]) == (2048, 2)
+    assert (wall["episodes"], wall["starts"]) == (3072, 2)
