@@ -174,15 +174,8 @@ def _clone_demonstrations(
         gamma=gamma,
         **env_kwargs,
     )
-    fit = clone(
-        model.policy,
-        demos,
-        epochs=options["epochs"],
-        batch_size=options["batch_size"],
-        learning_rate=options["learning_rate"],
-        log_std=options["log_std"],
-        seed=args.seed,
-    )
+    cloning = {key: options[key] for key in ("batch_size", "learning_rate", "log_std")}
+    fit = clone(model.policy, demos, epochs=options["epochs"], seed=args.seed, **cloning)
     fits = [fit]
     teacher = demos
     for r in range(options["dagger_rounds"]):  # DAgger: the student's states, the teacher's labels
@@ -196,15 +189,7 @@ def _clone_demonstrations(
             every=options["dagger_every"],
             **env_kwargs,
         )
-        fit = clone(
-            model.policy,
-            demos,
-            epochs=options["dagger_epochs"],
-            batch_size=options["batch_size"],
-            learning_rate=options["learning_rate"],
-            log_std=options["log_std"],
-            seed=args.seed + 1 + r,
-        )
+        fit = clone(model.policy, demos, epochs=options["dagger_epochs"], seed=args.seed + 1 + r, **cloning)
         fits.append(fit)
     student = evaluate_batched(model, args.env, args.final_eval_episodes, args.seed + EVAL_SEED_OFFSET, **env_kwargs)
     return {
