@@ -54,8 +54,8 @@ import numpy as np
 import rcc_gym
 from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS, make_env
 from rcc_gym.envs.vector import ArmReachVectorEnv
-from rcc_gym.robots.kinematics import DISTANCE_HORIZON
-from rcc_gym.robots.mujoco_c import call_kinematics, kinematics_address
+from rcc_gym.robots.kinematics import DISTANCE_HORIZON, _forward_rows
+from rcc_gym.robots.mujoco_c import kinematics_address
 
 IDS = ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0")
 WALL = "RCC-7R-Wall-v0"
@@ -290,25 +290,19 @@ def _floor(env_id: str, n: int, datas: int, rng: np.random.Generator) -> Callabl
     return run
 
 
-@numba.njit(cache=True)
-def _kinematics_rows(address: int, model: int, data: int, q: np.ndarray, qpos: np.ndarray) -> None:
-    for i in range(q.shape[0]):
-        for j in range(qpos.size):
-            qpos[j] = q[i, j]
-        call_kinematics(address, model, data)
-
-
 def _c_floor(env_id: str, n: int, rng: np.random.Generator) -> Callable[[], int]:
     """MuJoCo's work alone in a batched step: ``mj_kinematics`` at ``q`` and at ``q_b`` per row, from compiled code."""
     arm = gym.make(env_id, safety_filter=None).unwrapped
     model, data, lim = arm.model, mujoco.MjData(arm.model), arm.limits
     q = rng.uniform(lim.q_min, lim.q_max, (n, arm.n))
     q_b = q + 0.001
-    address, qpos = kinematics_address(), data.qpos[: arm.n]
+    address = kinematics_address()
+    qpos, site, axes, out = data.qpos[: arm.n], data.site_xpos[arm.kinematics.site], np.arange(3), np.empty((n, 3))
 
-    def run() -> int:
-        _kinematics_rows(address, model._address, data._address, q, qpos)
-        _kinematics_rows(address, model._address, data._address, q_b, qpos)
+    def run() -> int:  # the compiled loop of BatchKinematics.forward: mj_kinematics and the site, per row
+        c_args = (address, model._address, data._address)  # read here: the closure keeps model and data alive
+        _forward_rows(*c_args, q, qpos, site, axes, out)
+        _forward_rows(*c_args, q_b, qpos, site, axes, out)
         return n
 
     return run

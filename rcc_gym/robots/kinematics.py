@@ -290,14 +290,7 @@ def _pair_geometry_into(
     for k in range(distance.shape[0]):
         a0, a1, a2 = fromto[k, 0], fromto[k, 1], fromto[k, 2]
         for j in range(jac.shape[2]):
-            if moves[k, j]:
-                r0, r1, r2 = a0 - xanchor[j, 0], a1 - xanchor[j, 1], a2 - xanchor[j, 2]
-                w0, w1, w2 = xaxis[j, 0], xaxis[j, 1], xaxis[j, 2]
-                jac[k, 0, j] = w1 * r2 - w2 * r1
-                jac[k, 1, j] = w2 * r0 - w0 * r2
-                jac[k, 2, j] = w0 * r1 - w1 * r0
-            else:
-                jac[k, 0, j] = jac[k, 1, j] = jac[k, 2, j] = 0.0
+            jac[k, 0, j], jac[k, 1, j], jac[k, 2, j] = _hinge_column(a0, a1, a2, xanchor, xaxis, j, moves[k, j])
         g0, g1, g2 = fromto[k, 3] - a0, fromto[k, 4] - a1, fromto[k, 5] - a2
         norm = np.sqrt(g0 * g0 + g1 * g1 + g2 * g2)
         if norm <= 1e-12:  # touching: toward the obstacle's centre
@@ -586,20 +579,21 @@ def _site_jacobian_into(
     ``mj_kinematics``' joint axes and anchors (no ``mj_comPos`` needed).
     """
     for j in range(out.shape[1]):
-        if site_moves[j]:
-            r0 = site_xpos[0] - xanchor[j, 0]
-            r1 = site_xpos[1] - xanchor[j, 1]
-            r2 = site_xpos[2] - xanchor[j, 2]
-            column = (
-                xaxis[j, 1] * r2 - xaxis[j, 2] * r1,
-                xaxis[j, 2] * r0 - xaxis[j, 0] * r2,
-                xaxis[j, 0] * r1 - xaxis[j, 1] * r0,
-            )
-            for c in range(axes.size):
-                out[c, j] = column[axes[c]]
-        else:
-            for c in range(axes.size):
-                out[c, j] = 0.0
+        column = _hinge_column(site_xpos[0], site_xpos[1], site_xpos[2], xanchor, xaxis, j, site_moves[j])
+        for c in range(axes.size):
+            out[c, j] = column[axes[c]]
+
+
+@nb.njit(cache=True, nogil=True, inline="always")
+def _hinge_column(
+    p0: float, p1: float, p2: float, xanchor: np.ndarray, xaxis: np.ndarray, j: int, moves: bool
+) -> tuple[float, float, float]:  # pragma: no cover - compiled
+    """Column ``j`` [m/rad] of a point P's Jacobian: ``axis_j × (P − anchor_j)``, 0 if joint j does not move P."""
+    if not moves:
+        return 0.0, 0.0, 0.0
+    r0, r1, r2 = p0 - xanchor[j, 0], p1 - xanchor[j, 1], p2 - xanchor[j, 2]
+    w0, w1, w2 = xaxis[j, 0], xaxis[j, 1], xaxis[j, 2]
+    return w1 * r2 - w2 * r1, w2 * r0 - w0 * r2, w0 * r1 - w1 * r0
 
 
 @nb.njit(cache=True, nogil=True)
