@@ -1,6 +1,6 @@
 """The ``rcc-gym`` command: demo, evaluation of violation counts, plots.
 
-    rcc-gym demo [--env ID] [--out DIR] [--video] [--env-kwargs JSON]
+    rcc-gym demo [--env ID] [--agent paper|pretrained] [--seed S] [--out DIR] [--video] [--env-kwargs JSON]
     rcc-gym eval --env ID[,ID...] --filter NAME[,...] --agent NAME[,...] --episodes N --seed S
                  --out FILE.json [--video DIR] [--env-kwargs JSON]
     rcc-gym teleop [--env ID] [--filter NAME] [--record FILE.npz] [--script] [--env-kwargs JSON]
@@ -177,6 +177,9 @@ def _table(title: str, header: Sequence[str], rows: Sequence[Sequence[Any]]) -> 
 DEMO = ("rcc", "none")
 """The filters of ``rcc-gym demo``'s two runs."""
 
+DEMO_AGENTS = ("paper", "pretrained")
+"""``rcc-gym demo --agent``: the paper's operator on its scenario, or the policy shipped for the env."""
+
 WALL_COLUMN = "min wall distance [mm]"
 """The printed tables' column of the smallest link/wall distance: millimetres in every command, as in docs/."""
 
@@ -190,6 +193,7 @@ def _demo(args: argparse.Namespace) -> int:
     import gymnasium as gym
 
     import rcc_gym  # noqa: F401 - registers the ids
+    from rcc_gym.agents import make_agent
     from rcc_gym.envs.registration import PAPER_FILTER_OPTIONS
     from rcc_gym.evaluation import run_episode
     from rcc_gym.paper.figures import plot_episode
@@ -200,19 +204,38 @@ def _demo(args: argparse.Namespace) -> int:
         _require_video("rcc-gym demo")
     reserved = {"safety_filter": "the demo (rcc, then none)", "max_episode_steps": "--steps", "render_mode": "--video"}
     kwargs = parse_env_kwargs(args.env_kwargs, reserved=reserved)
+    pretrained = args.agent == "pretrained"
+    who = "the paper's operator"
+    envs = {name: kwargs for name in DEMO}
+    if pretrained:  # the policy's training options (action and observation type, its filter's options)
+        from rcc_gym.agents.shipped import read_card
+        from rcc_gym.evaluation import with_training_options
+
+        card = read_card(args.env)  # no policy for the env: one line naming those that have one
+        require("stable_baselines3", "train", "rcc-gym demo --agent pretrained", load=False)
+        envs = {name: with_training_options("pretrained", name, kwargs, args.env) for name in DEMO}
+        algo, trained = card.get("algo", "trained"), card["safety_filter"]
+        who = f"the shipped {algo} policy (trained through {trained}), episode seed {args.seed}"
     if kwargs:
-        _check_envs(lambda e, f, kw: gym.make(e, safety_filter=f, **kw), [(args.env, f, kwargs) for f in DEMO], True)
+        _check_envs(lambda e, f, kw: gym.make(e, safety_filter=f, **kw), [(args.env, f, envs[f]) for f in DEMO], True)
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     records, rows, videos = {}, [], []
     for name in DEMO:
         render_mode = "rgb_array" if args.video else None
-        env = gym.make(args.env, safety_filter=name, max_episode_steps=args.steps, render_mode=render_mode, **kwargs)
+        env = gym.make(
+            args.env, safety_filter=name, max_episode_steps=args.steps, render_mode=render_mode, **envs[name]
+        )
         if args.video:
             env = _record_video(env, out / "videos", f"demo_{name}")
             videos.append(out / "videos" / f"demo_{name}-episode-0.mp4")
-        rec = run_episode(env, PaperOperator(env))
-        env.close()
+        try:
+            if pretrained:  # one reset episode of the env (seed), the policy through the filter, then without
+                rec = run_episode(env, make_agent("pretrained", env), seed=args.seed)
+            else:
+                rec = run_episode(env, PaperOperator(env))
+        finally:
+            env.close()
         rec.save(out / f"demo_{name}.npz")
         records[f"safety_filter={name!r}"] = rec
         counts = rec.costs.sum(axis=0).astype(int)
@@ -220,7 +243,7 @@ def _demo(args: argparse.Namespace) -> int:
         err = float(np.linalg.norm(rec.ee[-1] - rec.target[-1]))
         rows.append([name, len(rec.v), *counts, _mm(min_d), f"{err:.3f}"])
     _table(
-        f"{args.env}, the paper's operator: steps breaking each limit, with the default filter and without",
+        f"{args.env}, {who}: steps breaking each limit, with the default filter and without",
         ["filter", "steps", *COST_KINDS, WALL_COLUMN, "final distance [m]"],
         rows,
     )
@@ -261,7 +284,7 @@ def _check_eval(args: argparse.Namespace, combos: list[tuple[str, str, str]]) ->
     check_grid(combos)  # env ids, filter names, agents: one line naming the first unknown one
     _require_filters(_split(args.filter), "rcc-gym eval")
     for agent in _split(args.agent):
-        if agent.endswith(".zip"):
+        if agent.endswith(".zip") or agent == "pretrained":
             require("stable_baselines3", "train", f"rcc-gym eval --agent {agent}", load=False)
         elif is_rllib_checkpoint(agent):
             require("ray", "ray", f"rcc-gym eval --agent {agent}", load=False)
@@ -291,7 +314,7 @@ def _check_eval_envs(args: argparse.Namespace, combos: list[tuple[str, str, str]
     kwargs = _eval_kwargs(args)
     if args.env_kwargs is None and all(ROBOT_OF_ID.get(e, "") is not None for e, _, _ in combos):
         return
-    envs = [(e, f, with_training_options(a, f, kwargs)) for e, f, a in combos]
+    envs = [(e, f, with_training_options(a, f, kwargs, e)) for e, f, a in combos]
     _check_envs(lambda e, f, kw: gym.make(e, safety_filter=f, **kw), envs, args.env_kwargs is not None)
 
 
@@ -387,7 +410,7 @@ def _eval_video(folder: Path, env_id: str, filt: str, agent: str, seed: int, kwa
     from rcc_gym.agents import make_agent
     from rcc_gym.evaluation import run_episode, with_training_options
 
-    kwargs = with_training_options(agent, filt, kwargs)  # as evaluate() builds a policy's env
+    kwargs = with_training_options(agent, filt, kwargs, env_id)  # as evaluate() builds a policy's env
     prefix = "_".join([env_id, filt, Path(agent).stem])
     env = _record_video(gym.make(env_id, safety_filter=filt, render_mode="rgb_array", **kwargs), folder, prefix)
     try:
@@ -525,8 +548,22 @@ def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="rcc-gym", description="Constraint-compliant control for gymnasium arms.")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
-    demo = sub.add_parser("demo", help="the paper's scenario with and without the filter")
+    demo = sub.add_parser("demo", help="the paper's scenario (or a shipped policy) with and without the filter")
     demo.add_argument("--env", default="RCC-7R-Wall-v0", choices=TELEOP_ENV_IDS, help="env id (default %(default)s)")
+    demo.add_argument(
+        "--agent",
+        default="paper",
+        choices=DEMO_AGENTS,
+        help="the paper's operator on the paper's scenario, or the trained policy that ships with the package for "
+        "the env (pretrained) on the episode of --seed, run with its training options (default %(default)s)",
+    )
+    demo.add_argument(
+        "--seed",
+        type=int,
+        default=0,
+        help="with --agent pretrained, the seed of the episode's reset (its start and target); the paper's "
+        "scenario is the same for every seed (default %(default)s)",
+    )
     demo.add_argument("--out", default="runs/demo", help="output directory (default %(default)s)")
     demo.add_argument("--steps", type=int, default=300, help="control periods of each run (default %(default)s)")
     demo.add_argument(
@@ -553,7 +590,8 @@ def build_parser() -> argparse.ArgumentParser:
     ev.add_argument(
         "--agent",
         required=True,
-        help=f"agents, comma-separated: {agents}, a stable-baselines3 .zip path or an RLlib checkpoint directory",
+        help=f"agents, comma-separated: {agents}, pretrained (the trained policy that ships with the package for "
+        "the env id, run with its training options), a stable-baselines3 .zip path or an RLlib checkpoint directory",
     )
     ev.add_argument(
         "--episodes",

@@ -132,6 +132,7 @@ def check_grid(combos: Sequence[tuple[str, str, str]]) -> None:
     import gymnasium as gym  # the ids are registered: this module's package, rcc_gym, is imported
 
     from rcc_gym.agents import operators, policy_format
+    from rcc_gym.agents.shipped import PRETRAINED, policy_path
     from rcc_gym.envs import FILTER_NAMES
 
     known = operators()
@@ -140,9 +141,12 @@ def check_grid(combos: Sequence[tuple[str, str, str]]) -> None:
             raise InvalidConfigError(f"env: {env_id!r} is not a registered env id")
         if filter_name not in FILTER_NAMES:
             raise InvalidConfigError(f"filter must be one of {FILTER_NAMES}, got {filter_name!r}")
-        if agent not in known and policy_format(agent) is None:
+        if agent == PRETRAINED:
+            policy_path(env_id)  # one line naming the env ids that ship a policy
+        elif agent not in known and policy_format(agent) is None:
             raise InvalidConfigError(
-                f"agent must be one of {sorted(known)}, a .zip or an RLlib checkpoint directory, got {agent!r}"
+                f"agent must be one of {sorted(known)}, {PRETRAINED!r}, a .zip or an RLlib checkpoint directory, "
+                f"got {agent!r}"
             )
 
 

@@ -27,6 +27,8 @@ import gymnasium as gym
 import numpy as np
 
 from rcc_gym.agents import ModelAgent, make_agent, policy_format
+from rcc_gym.agents.shipped import PRETRAINED
+from rcc_gym.agents.shipped import training_env_options as shipped_training_env_options
 from rcc_gym.control import JointLimits
 from rcc_gym.envs.reach import COST_KINDS, ArmReachEnv
 from rcc_gym.errors import InvalidConfigError
@@ -319,12 +321,27 @@ class EpisodeChunk:
     wall_clock_s: float
 
 
-def with_training_options(agent_name: str, filter_name: str, env_kwargs: dict[str, Any]) -> dict[str, Any]:
-    """``env_kwargs`` over the training run's options of a policy (a ``.zip``, an RLlib checkpoint), else as given."""
-    policy = policy_format(agent_name)  # a .zip, an RLlib checkpoint of `python -m train --backend rllib`
-    if policy is None:
-        return env_kwargs
-    trained = policy.training_env_options(agent_name, filter_name)
+def with_training_options(
+    agent_name: str, filter_name: str, env_kwargs: dict[str, Any], env_id: str | None = None
+) -> dict[str, Any]:
+    """``env_kwargs`` over the training run's options of a policy, else as given.
+
+    A policy is a ``.zip``, an RLlib checkpoint, or ``"pretrained"``: the policy shipped for ``env_id``
+    (:mod:`rcc_gym.agents.shipped`), whose ``card.json`` holds its options. ``filter_kwargs`` go over the
+    trained ones key by key, and those apply only through ``filter_name`` the filter it was trained through.
+
+    Raises:
+        InvalidConfigError: ``"pretrained"`` without ``env_id``, or an ``env_id`` with no shipped policy.
+    """
+    if agent_name == PRETRAINED:
+        if env_id is None:
+            raise InvalidConfigError(f"agent {PRETRAINED!r}: the training options need the env id")
+        trained = shipped_training_env_options(env_id, filter_name)
+    else:
+        policy = policy_format(agent_name)  # a .zip, an RLlib checkpoint of `python -m train --backend rllib`
+        if policy is None:
+            return env_kwargs
+        trained = policy.training_env_options(agent_name, filter_name)
     options = trained.pop("filter_kwargs", {}) | (env_kwargs.get("filter_kwargs") or {})
     return trained | env_kwargs | ({"filter_kwargs": options} if options else {})
 
@@ -341,13 +358,13 @@ def evaluate_chunk(
     _check_episodes(count)
     if isinstance(first, bool) or not (isinstance(first, int) and first >= 0):
         raise InvalidConfigError(f"first must be an int >= 0, got {first!r}")
-    env_kwargs = with_training_options(agent_name, filter_name, env_kwargs)
+    env_kwargs = with_training_options(agent_name, filter_name, env_kwargs, env_id)
     env = gym.make(env_id, safety_filter=filter_name, **env_kwargs)
     start = time.perf_counter()
     try:
         limits = env.unwrapped.limits  # type: ignore[attr-defined]
         episode_ids = range(first, first + count)
-        if agent_name.endswith(".zip") or Path(agent_name).is_dir():  # a policy, loaded once
+        if agent_name == PRETRAINED or agent_name.endswith(".zip") or Path(agent_name).is_dir():  # loaded once
             policy = make_agent(agent_name, env)
             agents: Iterable[Agent] = [policy] * count
         else:
@@ -413,7 +430,9 @@ def evaluate(
     (``.zip``, loaded once) runs with its training run's action type and,
     through the filter it was trained with, that filter's options
     (:func:`~rcc_gym.agents.training_env_options`); ``env_kwargs`` override
-    them, ``filter_kwargs`` key by key. :mod:`rcc_gym.distributed` runs the
+    them, ``filter_kwargs`` key by key. ``"pretrained"``, the policy shipped
+    for ``env_id`` (:mod:`rcc_gym.agents.shipped`), runs with the options of
+    its ``card.json`` in the same way. :mod:`rcc_gym.distributed` runs the
     same row in chunks of episodes (:func:`evaluate_chunk`) on Ray.
 
     Returns:

@@ -1,5 +1,8 @@
 """Scripted operators (adversaries, a greedy controller, a teacher) and trained policies, by name.
 
+``"pretrained"`` is the trained policy that ships with the package for the env's id
+(:mod:`rcc_gym.agents.shipped`; :func:`pretrained` loads it by env id).
+
 The paper's operator, ``"paper"``, lives with the rest of the paper in
 :mod:`rcc_gym.paper.operators`, and RLlib policies in :mod:`rcc_gym.train.rllib_policy`;
 they register themselves (:func:`register_operator`, :func:`register_policy_format`), so
@@ -15,6 +18,7 @@ from typing import Any
 
 import gymnasium as gym
 
+from rcc_gym.agents import shipped
 from rcc_gym.agents.operators import (
     BangBangOperator,
     LimitSeekerOperator,
@@ -26,6 +30,7 @@ from rcc_gym.agents.operators import (
     RecklessOperator,
     training_env_options,
 )
+from rcc_gym.agents.shipped import PRETRAINED, PretrainedPolicy, pretrained
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.registry import OPERATORS, POLICY_FORMATS
 
@@ -99,18 +104,25 @@ def operators() -> dict[str, type[Operator]]:
     return dict(OPERATORS)
 
 
-def make_agent(name: str, env: gym.Env, seed: int | None = None) -> Operator | PolicyAgent:
-    """An operator by name (:func:`operators`), an SB3 policy from a ``.zip`` path, or an RLlib checkpoint directory."""
+def make_agent(name: str, env: gym.Env, seed: int | None = None) -> Operator | PolicyAgent | PretrainedPolicy:
+    """An operator by name (:func:`operators`), an SB3 policy from a ``.zip`` path, or an RLlib checkpoint directory.
+
+    ``"pretrained"`` is the policy shipped for ``env``'s id (``env.spec.id``, :func:`pretrained`), checked
+    against ``env``'s observation and action shapes.
+    """
     known = operators()
     if name in known:
         return known[name](env, seed)
+    if name == PRETRAINED:
+        return shipped.agent(env, seed)
     if name.endswith(".zip") and not Path(name).is_file():
         raise InvalidConfigError(f"agent: no policy file {name!r}")
     policy = policy_format(name)
     if policy is not None:
         return policy.agent(env, name, seed)
     raise InvalidConfigError(
-        f"agent must be one of {sorted(known)}, a path to a .zip or an RLlib checkpoint directory, got {name!r}"
+        f"agent must be one of {sorted(known)}, {PRETRAINED!r}, a path to a .zip or an RLlib checkpoint directory, "
+        f"got {name!r}"
     )
 
 
@@ -121,12 +133,14 @@ __all__ = [
     "Operator",
     "PolicyAgent",
     "PolicyFormat",
+    "PretrainedPolicy",
     "ProportionalOperator",
     "RandomOperator",
     "RecklessOperator",
     "make_agent",
     "operators",
     "policy_format",
+    "pretrained",
     "register_operator",
     "register_policy_format",
     "training_env_options",

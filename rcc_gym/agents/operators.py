@@ -13,6 +13,7 @@ and :class:`PolicyAgent` make one of a stable-baselines3 model.
 
 from __future__ import annotations
 
+import json
 import zipfile
 from typing import Any
 
@@ -208,10 +209,9 @@ class PolicyAgent:
     name = "policy"
 
     def __init__(self, env: gym.Env, path: str, seed: int | None = None) -> None:
-        from stable_baselines3 import PPO, SAC
-
+        algos = _model_classes(path)
         errors: list[str] = []
-        for algo in (SAC, PPO):
+        for algo in algos:
             try:
                 # A replay buffer is of no use to act, and a HerReplayBuffer could not be built without the
                 # training env: load SAC models (HER or not) with a plain one.
@@ -220,7 +220,7 @@ class PolicyAgent:
             except Exception as exc:  # noqa: BLE001 - try the next algorithm, report all at the end
                 errors.append(f"{algo.__name__}: {exc}")
         else:
-            raise ValueError(f"cannot load a PPO or SAC model from {path!r}: {'; '.join(errors)}")
+            raise ValueError(f"cannot load a model from {path!r}: {'; '.join(errors)}")
         self.name = path
         self.action_repeat = int(getattr(self.model, "action_repeat", 1))
         self._held: np.ndarray | None = None
@@ -236,6 +236,23 @@ class PolicyAgent:
             self._held, self._age = np.asarray(action, dtype=np.float32), 0
         self._age += 1
         return self._held.copy()
+
+
+def _model_classes(path: str) -> list[Any]:
+    """The SB3 classes to load ``path`` with: TQC for a TQC policy (read off the archive), else SAC, then PPO."""
+    from stable_baselines3 import PPO, SAC
+
+    try:
+        with zipfile.ZipFile(path) as archive:
+            data = json.loads(archive.read("data"))
+        module = str(data.get("policy_class", {}).get("__module__", ""))
+    except (OSError, KeyError, ValueError, AttributeError, zipfile.BadZipFile):
+        module = ""  # the loaders below say what is wrong with the file
+    if module.startswith("sb3_contrib.tqc"):
+        from sb3_contrib import TQC  # the train extra installs sb3-contrib
+
+        return [TQC]
+    return [SAC, PPO]
 
 
 _NO_REPLAY_BUFFER = {"replay_buffer_class": None, "replay_buffer_kwargs": {}, "buffer_size": 1}

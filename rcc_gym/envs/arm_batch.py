@@ -48,6 +48,10 @@ ObservationType = Literal["flat", "goal"]
 OBSERVATION_TYPES: tuple[ObservationType, ...] = ("flat", "goal")
 """``"flat"``: one Box ``[q, v, x, x*, x* - x]``; ``"goal"``: Gymnasium-Robotics' ``Dict`` (:meth:`ArmBatch.spaces`)."""
 
+RewardType = Literal["dense", "sparse"]
+REWARD_TYPES: tuple[RewardType, ...] = ("dense", "sparse")
+"""``"dense"``: ``-distance`` (and a success bonus); ``"sparse"``: ``-1`` outside ``success_radius``, ``0`` inside."""
+
 COST_KINDS = ("position", "velocity", "acceleration", "collision")
 
 Dynamics = Literal["kinematic", "servo"]
@@ -114,8 +118,11 @@ class ArmBatch:
         action_type: ``"operational"``, ``"joint_velocity"`` or ``"hybrid"``.
         dt: control period [s], in (0, 1].
         ee_speed: end-effector speed [m/s] of a unit operational action; the robot's by default.
-        distance_weight: reward weight of the distance to the target [1/m].
-        success_bonus: reward added on every step that ends within ``success_radius``.
+        reward_type: ``"dense"`` (``-distance_weight·distance + success_bonus·[success]``)
+            or ``"sparse"`` (Gymnasium-Robotics' ``-1`` on every step that ends
+            outside ``success_radius``, ``0`` inside; it takes neither weight nor bonus).
+        distance_weight: reward weight of the distance to the target [1/m] (dense reward).
+        success_bonus: reward added on every step that ends within ``success_radius`` (dense reward).
         joint_shaping: reward weight [1/rad] of the progress toward the target's configuration.
         success_radius: distance [m] below which a step is a success.
         start_margin: fraction of each joint range kept free at reset, in [0, 0.5).
@@ -159,6 +166,7 @@ class ArmBatch:
         action_type: ActionType = "operational",
         dt: float = 0.01,
         ee_speed: float | None = None,
+        reward_type: RewardType = "dense",
         distance_weight: float = 1.0,
         success_bonus: float = 0.0,
         joint_shaping: float = 0.0,
@@ -186,6 +194,14 @@ class ArmBatch:
                 "joint_shaping must be 0 with observation_type='goal': its reward term follows the configuration "
                 "the target was drawn from, which a relabelled goal does not have (compute_reward could not be exact)"
             )
+        if reward_type not in REWARD_TYPES:
+            raise InvalidConfigError(f"reward_type must be one of {REWARD_TYPES}, got {reward_type!r}")
+        if reward_type == "sparse" and (distance_weight != 1.0 or success_bonus != 0.0 or joint_shaping != 0.0):
+            raise InvalidConfigError(
+                "reward_type='sparse' is -1 outside success_radius and 0 inside: distance_weight, success_bonus "
+                f"and joint_shaping belong to the dense reward, got {distance_weight!r}, {success_bonus!r}, "
+                f"{joint_shaping!r}"
+            )
         if action_type not in ACTION_TYPES:
             raise InvalidConfigError(f"action_type must be one of {ACTION_TYPES}, got {action_type!r}")
         if not (isinstance(dt, numbers.Real) and not isinstance(dt, bool) and np.isfinite(dt) and 0.0 < dt <= 1.0):
@@ -198,8 +214,12 @@ class ArmBatch:
         self.ee_speed = float(robot.ee_speed if ee_speed is None else ee_speed)
         if not self.ee_speed > 0.0:
             raise InvalidConfigError(f"ee_speed must be > 0 m/s, got {ee_speed!r}")
-        self.distance_weight = float(distance_weight)
-        self.success_bonus = _finite("success_bonus", success_bonus)
+        self.reward_type: RewardType = reward_type
+        sparse = reward_type == "sparse"
+        self.distance_weight = 0.0 if sparse else float(distance_weight)
+        self.success_bonus = 1.0 if sparse else _finite("success_bonus", success_bonus)
+        self.reward_offset = -1.0 if sparse else 0.0
+        """Added to every step's reward: -1 for the sparse reward (then 0 or -1), else 0."""
         self.joint_shaping = _finite("joint_shaping", joint_shaping)
         self.success_radius = float(success_radius)
         self.start_margin = float(start_margin)
@@ -244,7 +264,13 @@ class ArmBatch:
         self._all = range(big_n)
         self._everyone = np.ones(big_n, dtype=np.bool_)
         self._reward_settings = np.array(
-            [VIOLATION_TOLERANCE["collision"], self.distance_weight, self.success_bonus, self.success_radius]
+            [
+                VIOLATION_TOLERANCE["collision"],
+                self.distance_weight,
+                self.success_bonus,
+                self.success_radius,
+                self.reward_offset,
+            ]
         )
         self.min_obstacle_distance = np.full(big_n, np.inf)
         """Each row's smallest link/obstacle distance [m] after the last step, (N,) (inf without obstacles)."""
@@ -590,10 +616,11 @@ class ArmBatch:
         r"""The reward of ending a step at ``achieved_goal`` when the goal is ``desired_goal``, (...,).
 
         ``-distance_weight·‖x* − x‖ + success_bonus·[‖x* − x‖ < success_radius]``
-        for goals of shape (..., m) [m], computed by the same code as the
-        step's reward (:meth:`execute`), so equal to it bit for bit. It is the
-        whole reward: the goal observation refuses ``joint_shaping``, the only
-        term that depends on anything else.
+        plus ``reward_offset`` (the sparse reward is ``[success] − 1``), for goals
+        of shape (..., m) [m], computed by the same code as the step's reward
+        (:meth:`execute`), so equal to it bit for bit. It is the whole reward:
+        the goal observation refuses ``joint_shaping``, the only term that
+        depends on anything else.
         """
         achieved = np.asarray(achieved_goal, dtype=np.float64)
         desired = np.asarray(desired_goal, dtype=np.float64)
@@ -607,7 +634,7 @@ class ArmBatch:
         distance = np.empty(len(flat_achieved))
         everyone = np.ones(len(flat_achieved), dtype=np.bool_)
         _distance_and_collision(flat_achieved, flat_desired, _NO_PAIRS, 0.0, everyone, distance, None)
-        reward = -self.distance_weight * distance
+        reward = -self.distance_weight * distance + self.reward_offset
         if self.success_bonus != 0.0:
             reward = np.where(distance < self.success_radius, reward + self.success_bonus, reward)
         return reward.reshape(achieved.shape[:-1])
@@ -823,13 +850,14 @@ def _reward_and_totals(
     weight: float,
     bonus: float,
     radius: float,
+    offset: float,
     reward: np.ndarray,
     totals: np.ndarray,
 ) -> None:  # pragma: no cover - compiled
-    """``reward = -weight·distance + bonus·[distance < radius]`` on stepping rows, else 0; ``totals += costs``."""
+    """``reward = -weight·distance + offset + bonus·[distance < radius]`` on stepping rows, else 0; totals += costs."""
     for b in range(distance.shape[0]):
         if stepping[b]:
-            r = -weight * distance[b]
+            r = -weight * distance[b] + offset
             if bonus != 0.0 and distance[b] < radius:
                 r += bonus
             reward[b] = r
@@ -855,10 +883,10 @@ def _account(
     """After a step: :func:`_distance_and_collision` then :func:`_reward_and_totals`, in one call.
 
     ``settings``: the collision tolerance [m], the distance weight [1/m], the
-    success bonus and the success radius [m].
+    success bonus, the success radius [m] and the reward offset.
     """
     _distance_and_collision(ee, target, pair_distance, settings[0], stepping, distance, costs, min_distance)
-    _reward_and_totals(distance, costs, stepping, settings[1], settings[2], settings[3], reward, totals)
+    _reward_and_totals(distance, costs, stepping, settings[1], settings[2], settings[3], settings[4], reward, totals)
 
 
 def keyframe_configuration(model: mujoco.MjModel, keyframe: int | str | None, limits: JointLimits) -> FloatArray | None:

@@ -52,7 +52,9 @@ Observation space (``Box(-b, b, (2n + 3m,), float32)``, ``b`` from :data:`OBS_BO
 Reward
     ``-distance_weight·‖x* - x‖ + success_bonus·[‖x* - x‖ < success_radius]``,
     a Python float (``success_bonus`` is 0 by default: the reward is the
-    negative distance [m]). With ``joint_shaping = w`` (0 by default) a
+    negative distance [m]). ``reward_type="sparse"`` gives Gymnasium-Robotics'
+    reward instead: ``-1`` on every step that ends outside ``success_radius``,
+    ``0`` inside. With ``joint_shaping = w`` (0 by default) a
     training aid is added: ``w·(‖q(k) − q*‖ − ‖q(k+1) − q*‖)``, the step's
     progress toward the configuration ``q*`` the target was drawn from
     (``target_configuration``; none for a target given to ``reset``). It is
@@ -139,6 +141,7 @@ _SETTINGS = (
     "action_type",
     "dt",
     "ee_speed",
+    "reward_type",
     "distance_weight",
     "success_bonus",
     "joint_shaping",
@@ -174,7 +177,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
             :class:`~rcc_gym.envs.arm_batch.ArmBatch` (their defaults are
             written there): ``action_type`` (``"operational"``,
             ``"joint_velocity"``, ``"hybrid"``), ``dt`` [s], ``ee_speed``
-            [m/s], ``distance_weight`` [1/m], ``success_bonus``,
+            [m/s], ``reward_type`` (``"dense"``, ``"sparse"``), ``distance_weight`` [1/m], ``success_bonus``,
             ``joint_shaping`` [1/rad], ``success_radius`` [m],
             ``start_margin``, ``clearance`` [m], ``terminate_on_collision``,
             ``observation_type`` (``"flat"``; ``"goal"`` is
@@ -186,6 +189,7 @@ class ArmReachEnv(gym.Env[np.ndarray, np.ndarray]):
     action_type: ActionType
     dt: float
     ee_speed: float
+    reward_type: str
     distance_weight: float
     success_bonus: float
     joint_shaping: float

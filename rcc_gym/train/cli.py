@@ -32,6 +32,13 @@ trains PPO from a policy cloned from a teacher's demonstrations through the
 same filter (the block's ``demonstrations`` key, :mod:`rcc_gym.train.demonstrations`)::
 
     python -m rcc_gym.train --algo bc --env RCC-7R-Reach-v0 --seed 0 --final-eval-episodes 100 --out runs/train/bc-7R-s0
+
+``--algo ppo_lagrangian`` trains PPO-Lagrangian (:mod:`rcc_gym.train.lagrangian`): PPO under a limit on
+the episode cost (the block's ``cost_limit``), meant for the raw arm; ``model.zip`` loads with
+``PPOLagrangian.load`` (and ``PPO.load``), ``metrics.json`` adds the final ``lagrange_multiplier``::
+
+    python -m rcc_gym.train --algo ppo_lagrangian --env RCC-7R-Reach-v0 --safety-filter none --seed 0 \
+        --out runs/train/ppo-lagrangian-7R-none-s0
 """
 
 from __future__ import annotations
@@ -241,16 +248,24 @@ def _positive(name: str, value: int | None) -> None:
         raise InvalidConfigError(f"{name} must be >= 1, got {value}")
 
 
-def _check_her(env_kwargs: dict[str, Any], vec_env: str, action_repeat: int) -> None:
-    """``HerReplayBuffer`` relabels goals: it needs the goal observation, single envs, one period per action."""
+def _tqc() -> Any:
+    """sb3-contrib's TQC (the ``train`` extra installs it)."""
+    from sb3_contrib import TQC
+
+    return TQC
+
+
+def _check_her(env_kwargs: dict[str, Any], vec_env: str) -> None:
+    """``HerReplayBuffer`` relabels goals: it needs the goal observation and single envs.
+
+    A held action (``action_repeat > 1``) is rewarded by the state it ends in
+    (:class:`~rcc_gym.wrappers.ActionRepeat`'s ``reward="last"`` on a goal
+    env), so that ``compute_reward`` stays the decision's reward.
+    """
     if env_kwargs.get("observation_type") != "goal":
         raise InvalidConfigError("HerReplayBuffer needs env_kwargs: {observation_type: goal} (rcc_gym.envs.goal)")
     if vec_env != "dummy":
         raise InvalidConfigError("HerReplayBuffer needs vec_env: dummy (it calls each env's compute_reward)")
-    if action_repeat != 1:
-        raise InvalidConfigError(
-            "HerReplayBuffer needs action_repeat: 1 (the summed reward of a held action is no goal's reward)"
-        )
 
 
 def _clone_demonstrations(
@@ -327,7 +342,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     ``mean_final_distance`` [m], ``violations_train`` (control periods that
     broke each limit over all training, by kind), ``violating_steps_train``,
     ``violations_eval`` (the same over the final evaluation), ``final_eval``
-    (its full result), ``hyperparams``, ``versions``.
+    (its full result), ``hyperparams``, ``versions``; ``--algo ppo_lagrangian``:
+    ``lagrange_multiplier`` (λ at the end).
     """
     import torch
     from stable_baselines3 import PPO, SAC, HerReplayBuffer
@@ -339,7 +355,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from rcc_gym.agents.normalization import ObservationNormalizer
     from rcc_gym.envs.sb3 import make_sb3_vec_env
     from rcc_gym.train.callbacks import CostEvalCallback, ViolationCounter
-    from rcc_gym.train.features import WithoutJointVelocities
+    from rcc_gym.train.features import GoalOffset, WithoutJointVelocities
+    from rcc_gym.train.lagrangian import PPOLagrangian
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "checkpoint_freq"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
@@ -379,10 +396,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     extra = _env_kwargs_of(args)
     env_kwargs = merge_env_kwargs(env_kwargs | (block.get("env_kwargs") or {}), extra)
     check_env_kwargs(args.env, env_kwargs, given=bool(extra))
-    algo_cls = {"ppo": PPO, "sac": SAC}[model_class(args.algo, block)]
+    algo_cls = {"ppo": PPO, "sac": SAC, "tqc": _tqc, "ppo_lagrangian": PPOLagrangian}[model_class(args.algo, block)]
+    if algo_cls is _tqc:
+        algo_cls = _tqc()
     algo_kwargs = to_algo_kwargs(algo_cls, block)
     if algo_kwargs.get("replay_buffer_class") is HerReplayBuffer:
-        _check_her(env_kwargs, vec_env, action_repeat)
+        _check_her(env_kwargs, vec_env)
     normalize = parse_normalize(block)
     for old in ("tb", "checkpoints"):  # outputs of an overwritten run, not to be mixed with this one's
         shutil.rmtree(out / old, ignore_errors=True)
@@ -414,6 +433,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
     if normalize is not None:
         venv = VecNormalize(venv, **normalize)
+    if block.get("goal_offset", False):  # the goal's offset as an input (rcc_gym.train.features)
+        if env_kwargs.get("observation_type") != "goal":
+            raise InvalidConfigError("goal_offset needs env_kwargs: {observation_type: goal}")
+        algo_kwargs["policy_kwargs"] = dict(algo_kwargs.get("policy_kwargs") or {}) | {
+            "features_extractor_class": GoalOffset
+        }
     if demonstrations is not None:  # the actor must not copy the last command (rcc_gym.train.features)
         algo_kwargs["policy_kwargs"] = dict(algo_kwargs.get("policy_kwargs") or {}) | {
             "features_extractor_class": WithoutJointVelocities,
@@ -494,6 +519,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         "versions": versions("stable_baselines3"),
         "machine": machine(args.threads),
     }
+    if isinstance(model, PPOLagrangian):
+        metrics["lagrange_multiplier"] = model.lagrange_multiplier
     (out / "metrics.json").write_text(json.dumps(metrics, indent=2, default=str) + "\n")
     return metrics
 

@@ -1,4 +1,4 @@
-r"""A features extractor that leaves the joint velocities out of the observation.
+r"""Features extractors: the joint velocities left out; the goal's offset added.
 
 The observation of :class:`~rcc_gym.envs.reach.ArmReachEnv` is ``[q, v, x, x*,
 x* − x]`` with ``v`` (indices ``n : 2n``) the last executed command. A
@@ -18,6 +18,26 @@ import torch
 from stable_baselines3.common.torch_layers import BaseFeaturesExtractor
 
 from rcc_gym.errors import InvalidConfigError
+
+
+class GoalOffset(BaseFeaturesExtractor):
+    """``[observation, achieved_goal, desired_goal, desired_goal − achieved_goal]``, flattened, (2n + 3m,).
+
+    Args:
+        observation_space: a goal env's ``Dict`` observation space (``observation`` (2n,), the goals (m,)).
+    """
+
+    def __init__(self, observation_space: gym.spaces.Dict) -> None:
+        keys = ("observation", "achieved_goal", "desired_goal")
+        if not isinstance(observation_space, gym.spaces.Dict) or set(observation_space.spaces) != set(keys):
+            raise InvalidConfigError(f"GoalOffset needs a Dict observation space with the entries {keys}")
+        sizes = [int(np.prod(observation_space[key].shape)) for key in keys]
+        super().__init__(observation_space, sizes[0] + 3 * sizes[1])
+
+    def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
+        achieved, desired = observations["achieved_goal"], observations["desired_goal"]
+        flat = observations["observation"].flatten(1)
+        return torch.cat([flat, achieved.flatten(1), desired.flatten(1), (desired - achieved).flatten(1)], dim=1)
 
 
 class WithoutJointVelocities(BaseFeaturesExtractor):

@@ -18,13 +18,17 @@ key                       meaning
                           observations and returns), or its options as a mapping or a
                           ``"dict(norm_obs=True, norm_reward=False)"`` string; ``gamma``
                           is the block's. Default ``false``.
-``model_class``           the SB3 algorithm of a ``her`` block: ``sac`` (:data:`MODEL_CLASSES`)
+``model_class``           the algorithm of a ``her`` block: ``sac`` or ``tqc`` (sb3-contrib's
+                          TQC, the ``train`` extra) (:data:`MODEL_CLASSES`)
 ``action_type``           the env's action type when ``--action-type`` is not given (default
                           ``operational``)
 ``demonstrations``        ``{episodes: E, epochs: K, log_std: s, ...}``: behaviour cloning of
                           a teacher before training (:mod:`rcc_gym.train.demonstrations`,
                           whose ``DEFAULTS`` name every entry); PPO with ``vec_env: batched``
                           and joint-velocity actions only. Default none.
+``goal_offset``           ``true``: the networks also see ``desired_goal − achieved_goal`` of a
+                          goal observation (:class:`~rcc_gym.train.features.GoalOffset`).
+                          Default ``false``.
 ``hard_starts``           ``{episodes: E, fraction: f}``: a start curriculum
                           (:mod:`rcc_gym.train.curriculum`): training resets replay, with
                           probability ``f``, the episodes among ``E`` that a greedy
@@ -39,9 +43,12 @@ schedule may be ``"lin_3e-4"`` (linear decay from 3e-4 to 0 over training).
 which needs ``env_kwargs: {observation_type: goal}``) and
 ``replay_buffer_kwargs`` is parsed as ``policy_kwargs`` is.
 
-The ``her`` blocks are SAC (``model_class``) with SB3's ``HerReplayBuffer`` on
+The ``her`` blocks are TQC or SAC (``model_class``) with SB3's ``HerReplayBuffer`` on
 the goal-conditioned observation (:mod:`rcc_gym.envs.goal`). The ``bc`` blocks
 are PPO started from a policy cloned from demonstrations (``demonstrations``).
+The ``ppo_lagrangian`` blocks are :class:`~rcc_gym.train.lagrangian.PPOLagrangian`
+(PPO under a limit on the episode cost): the ``ppo`` keys plus its own
+``cost_limit``, ``lagrangian_lr`` and ``lagrangian_init``.
 """
 
 from __future__ import annotations
@@ -57,11 +64,11 @@ import yaml
 
 from rcc_gym.errors import InvalidConfigError
 
-ALGOS = ("ppo", "sac", "her", "bc")
+ALGOS = ("ppo", "sac", "her", "bc", "ppo_lagrangian")
 """Algorithms this package trains (blocks of the file): ``her`` is an off-policy algorithm with HER,
-``bc`` PPO after behaviour cloning."""
+``bc`` PPO after behaviour cloning, ``ppo_lagrangian`` PPO-Lagrangian (:mod:`rcc_gym.train.lagrangian`)."""
 
-MODEL_CLASSES = ("sac",)
+MODEL_CLASSES = ("sac", "tqc")
 """Values of a ``her`` block's ``model_class``."""
 
 REPLAY_BUFFERS = ("HerReplayBuffer",)
@@ -79,6 +86,7 @@ OWN_KEYS = (
     "model_class",
     "action_type",
     "demonstrations",
+    "goal_offset",
 )
 """Keys of a block that are not passed to the algorithm's constructor."""
 
@@ -153,7 +161,7 @@ def to_algo_kwargs(algo_cls: type, block: dict[str, Any]) -> dict[str, Any]:
     Raises:
         HyperparamsError: a key the algorithm does not accept, or a value that cannot be converted.
     """
-    accepted = set(inspect.signature(algo_cls.__init__).parameters) - {"self", "policy", "env"}
+    accepted = _init_parameters(algo_cls)
     kwargs: dict[str, Any] = {}
     for key, value in block.items():
         if key in OWN_KEYS:
@@ -170,6 +178,19 @@ def to_algo_kwargs(algo_cls: type, block: dict[str, Any]) -> dict[str, Any]:
             value = tuple(value)
         kwargs[key] = value
     return kwargs
+
+
+def _init_parameters(algo_cls: type) -> set[str]:
+    """The keyword arguments of ``algo_cls.__init__``, and of its bases' where it passes ``**kwargs`` on."""
+    accepted: set[str] = set()
+    for cls in algo_cls.__mro__:
+        if "__init__" not in vars(cls):
+            continue
+        params = inspect.signature(cls.__init__).parameters.values()  # type: ignore[misc]
+        accepted |= {p.name for p in params if p.kind not in (p.VAR_POSITIONAL, p.VAR_KEYWORD)}
+        if all(p.kind is not p.VAR_KEYWORD for p in params):
+            break
+    return accepted - {"self", "policy", "env"}
 
 
 def model_class(algo: str, block: dict[str, Any]) -> str:

@@ -70,7 +70,7 @@ ppo:
     <<: *ppo
   RCC-7R-Wall-v0:          # measured alternatives: README, "Reinforcement learning"
     <<: *ppo
-    env_kwargs:            # bonus 0.1 with the decay: 0.84 / 0.83 (seeds 0 / 1); constant lr: 0.66 / 0.73
+    env_kwargs: &ppo_wall_env_kwargs  # bonus 0.1 with the decay: 0.84 / 0.83 (seeds 0 / 1); constant lr: 0.66 / 0.73
       success_bonus: 0.1
       filter_kwargs: {displaced: damped_centre}
   RCC-Arm-v0:              # your own arm (--env-kwargs '{"model_path": ..., "velocity_limits": ..., ...}'): the
@@ -78,6 +78,28 @@ ppo:
                            # 22 min on the 3R (README); lower --timesteps for a first look
   RCC-Panda-Reach-v0:      # the Franka arm at 1 kHz (3000-step episodes): the 7R's recipe as a starting point, not
     <<: *ppo               # tuned or measured; a decision rate for learning (action_repeat) is likely to help
+
+# PPO-Lagrangian (--algo ppo_lagrangian, rcc_gym/train/lagrangian.py): the PPO recipe above, constrained
+# instead of filtered; meant for the raw arm (--safety-filter none), it runs through a filter too. Each
+# step's cost is the number of limits it broke (info["cost"]); the multiplier lambda rises while the
+# mean episode cost J_c is above cost_limit and falls (to 0) below it, by Adam at lagrangian_lr, from
+# lagrangian_init (OmniSafe's PPOLag defaults). cost_limit 0: zero violations per episode, which is what
+# the rcc filter gives; J_c cannot go below 0, so lambda only rises or stays. Not tuned or measured.
+ppo_lagrangian:
+  RCC-3R-Reach-v0: &ppo_lagrangian
+    <<: *ppo
+    cost_limit: 0.0        # [violations per episode]
+    lagrangian_lr: 0.035
+    lagrangian_init: 0.001
+  RCC-7R-Reach-v0:
+    <<: *ppo_lagrangian
+  RCC-7R-Wall-v0:
+    <<: *ppo_lagrangian
+    env_kwargs: *ppo_wall_env_kwargs   # the ppo block's: success bonus 0.1
+  RCC-Arm-v0:              # your own arm: the 3R's block as a starting point, not tuned or measured on any arm
+    <<: *ppo_lagrangian
+  RCC-Panda-Reach-v0:      # the Franka arm at 1 kHz: the 7R's block as a starting point, not tuned or measured
+    <<: *ppo_lagrangian
 
 # HER (--algo her): SAC with SB3's HerReplayBuffer on the goal-conditioned observation
 # (observation_type: goal, rcc_gym/envs/goal.py). Each stored transition is replayed with

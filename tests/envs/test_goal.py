@@ -221,3 +221,35 @@ def test_make_vec_of_single_goal_envs(mode: str) -> None:
     obs, rewards, *_ = venv.step(venv.action_space.sample())
     assert venv.observation_space.contains(obs)
     venv.close()
+
+
+@pytest.mark.parametrize("env_id", ["RCC-3R-Reach-v0", "RCC-7R-Wall-v0"])
+@pytest.mark.parametrize("safety_filter", ["rcc", None])
+def test_sparse_reward_is_minus_one_until_success(env_id: str, safety_filter: str | None) -> None:
+    """``reward_type="sparse"``: -1 outside the success radius, 0 inside; compute_reward gives it back exactly."""
+    env = goal_env(env_id, reward_type="sparse", safety_filter=safety_filter)
+    arm = env.unwrapped
+    obs, _ = env.reset(seed=3)
+    seen = set()
+    for _ in range(300):
+        toward = np.clip(5.0 * (obs["desired_goal"] - obs["achieved_goal"]) / arm.ee_speed, -1, 1)
+        obs, reward, _, truncated, info = env.step(toward.astype(np.float32))
+        distance = np.linalg.norm(obs["desired_goal"] - obs["achieved_goal"])
+        assert reward == (0.0 if distance < arm.success_radius else -1.0)
+        assert reward == (0.0 if info["is_success"] else -1.0)
+        assert reward == arm.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        seen.add(reward)
+        if truncated:
+            break
+    assert seen == {-1.0, 0.0}  # the controller gets there: both values were checked
+    far = arm.compute_reward(np.zeros((5, arm.m)), np.ones((5, arm.m)), None)
+    np.testing.assert_array_equal(far, -np.ones(5))
+    env.close()
+
+
+def test_sparse_reward_refuses_the_dense_terms_and_unknown_types() -> None:
+    for name, value in (("success_bonus", 1.0), ("distance_weight", 2.0)):
+        with pytest.raises(InvalidConfigError, match="reward_type='sparse' is -1 outside success_radius"):
+            goal_env("RCC-3R-Reach-v0", reward_type="sparse", **{name: value})
+    with pytest.raises(RccGymError, match=r"reward_type must be one of \('dense', 'sparse'\)"):
+        make("RCC-3R-Reach-v0", reward_type="binary")

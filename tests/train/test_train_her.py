@@ -71,7 +71,6 @@ def test_the_recipe_is_sac_with_her_on_the_goal_observation() -> None:
         (["replay_buffer_class=DictReplayBuffer"], "replay_buffer_class must be one of"),
         (["env_kwargs={observation_type: flat}"], "HerReplayBuffer needs env_kwargs: {observation_type: goal}"),
         (["vec_env=batched"], "HerReplayBuffer needs vec_env: dummy"),
-        (["action_repeat=2"], "HerReplayBuffer needs action_repeat: 1"),
     ],
 )
 def test_her_misconfigurations_are_refused(
@@ -88,5 +87,36 @@ def test_model_class_belongs_to_her_blocks() -> None:
     assert model_class("sac", {}) == "sac"
     with pytest.raises(HyperparamsError, match="model_class is a key of her blocks"):
         model_class("sac", {"model_class": "sac"})
-    with pytest.raises(HyperparamsError, match=r"her: model_class must be one of \('sac',\)"):
+    with pytest.raises(HyperparamsError, match=r"her: model_class must be one of \('sac', 'tqc'\)"):
         model_class("her", {})
+
+
+def test_her_with_held_actions_stores_the_rewards_compute_reward_gives(tmp_path: Path) -> None:
+    """TQC with ``action_repeat`` on the sparse reward: each stored decision's reward is compute_reward's.
+
+    A held action is rewarded by the state it ends in (ActionRepeat's ``reward="last"``), so HER's
+    relabelled rewards are the env's own; a summed reward would not match (the test would fail on it).
+    """
+    from sb3_contrib import TQC
+
+    env_kwargs = "env_kwargs={observation_type: goal, reward_type: sparse, filter_kwargs: {displaced: damped_centre}}"
+    extra = ["model_class=tqc", "action_repeat=4", "learning_starts=80", env_kwargs]
+    fast = ["batch_size=32", "buffer_size=2000", "policy_kwargs=dict(net_arch=[16, 16])"]
+    assert main(_argv(tmp_path, "--hyperparams", *fast, *extra, timesteps=160)) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["action_repeat"] == 4 and metrics["control_steps_train"] >= 4 * 150
+    assert metrics["violations_train"] == dict.fromkeys(COST_KINDS, 0)
+    agent = PolicyAgent(None, str(tmp_path / "model.zip"))
+    assert isinstance(agent.model, TQC) and agent.action_repeat == 4
+    # Replay the first 75 decisions through the same wrapper and check the stored kind of reward.
+    import gymnasium as gym
+
+    from rcc_gym.wrappers import ActionRepeat
+
+    env = ActionRepeat(gym.make(ENV, observation_type="goal", reward_type="sparse"), repeat=4)
+    obs, _ = env.reset(seed=0)
+    for _ in range(75):
+        obs, reward, _, truncated, info = env.step(agent.model.predict(obs, deterministic=True)[0])
+        assert reward == env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+        assert reward in (-1.0, 0.0)
+    assert truncated  # 75 decisions of 4 periods are the 300-period episode

@@ -57,3 +57,33 @@ def test_episode_keeps_its_length_in_seconds() -> None:
 def test_bad_repeat_is_named(repeat: object) -> None:
     with pytest.raises(InvalidConfigError, match="repeat"):
         ActionRepeat(gym.make(ENV), repeat=repeat)  # type: ignore[arg-type]
+
+
+def test_last_reward_is_the_reward_of_the_state_reached() -> None:
+    """``reward="last"``: the decision's reward is the last period's; on a goal env that is compute_reward's."""
+    rng = np.random.default_rng(0)
+    for kwargs in ({}, {"observation_type": "goal", "reward_type": "sparse"}, {"observation_type": "goal"}):
+        held = ActionRepeat(gym.make(ENV, **kwargs), repeat=4, reward="last")
+        plain = gym.make(ENV, **kwargs)
+        held.reset(seed=2)
+        plain.reset(seed=2)
+        arm = held.unwrapped
+        for _ in range(30):
+            action = rng.uniform(-1, 1, 2).astype(np.float32)
+            obs, reward, *_, info = held.step(action)
+            for _ in range(4):
+                obs_p, r, *_ = plain.step(action)
+            assert reward == r
+            if "observation_type" in kwargs:
+                assert reward == arm.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
+                np.testing.assert_array_equal(obs["achieved_goal"], obs_p["achieved_goal"])
+
+
+def test_goal_env_defaults_to_the_last_reward_and_refuses_the_sum() -> None:
+    goal = gym.make(ENV, observation_type="goal")
+    assert ActionRepeat(goal, repeat=4).reward == "last"
+    assert ActionRepeat(gym.make(ENV), repeat=4).reward == "sum"
+    with pytest.raises(InvalidConfigError, match="reward must be 'last' on a goal env"):
+        ActionRepeat(goal, repeat=4, reward="sum")
+    with pytest.raises(InvalidConfigError, match="reward must be 'sum' or 'last'"):
+        ActionRepeat(gym.make(ENV), repeat=4, reward="mean")
