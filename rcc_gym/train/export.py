@@ -66,6 +66,9 @@ TRAINING_FIELDS = (
 )
 """What a card copies of the run's ``metrics.json`` (its final evaluation is on other episodes than the card's)."""
 
+HELD_OUT_SEED = 1_000_000
+"""The first episode seed of the evaluation: that of the training runs' final evaluation (``EVAL_SEED_OFFSET``)."""
+
 CHECK_EPISODES = 3
 """Episodes whose observations the export compares the exported network's actions on with the full model's."""
 
@@ -187,7 +190,7 @@ def export(
     env_id: str,
     out: str | Path | None = None,
     episodes: int = 100,
-    seed: int = 0,
+    seed: int = HELD_OUT_SEED,
     command: str | None = None,
 ) -> dict[str, Any]:
     """Export the model of ``run`` as ``env_id``'s shipped policy under ``out``, evaluate it; the card.
@@ -356,7 +359,13 @@ def build_parser(prog: str = "python -m rcc_gym.train.export") -> argparse.Argum
         help="policies directory, OUT/ENV-ID/ gets policy.pth and card.json (default: rcc_gym/agents/policies)",
     )
     p.add_argument("--episodes", type=int, default=100, help="episodes of the card's evaluation (default %(default)s)")
-    p.add_argument("--seed", type=int, default=0, help="episode i is seeded SEED + i (default %(default)s)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=HELD_OUT_SEED,
+        help="episode i is seeded SEED + i (default %(default)s: the held-out episodes of the training runs' final "
+        "evaluation, seed 0)",
+    )
     p.add_argument(
         "--command",
         default=None,

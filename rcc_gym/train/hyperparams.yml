@@ -102,40 +102,57 @@ ppo_lagrangian:
     <<: *ppo_lagrangian
 
 # HER (--algo her): SAC with SB3's HerReplayBuffer on the goal-conditioned observation
-# (observation_type: goal, rcc_gym/envs/goal.py). Each stored transition is replayed with
-# 4 goals that the same episode reached later ("future"), its reward recomputed by the env's
-# compute_reward, which is exactly the step's reward (distance and success bonus). SB3's
-# DummyVecEnv of 4 single envs (HER calls compute_reward through env_method); the rest as
-# the sac block, with the PPO recipe's success bonus of 1 and, through the filter, its q_b
-# (the damped centre; a raw run ignores filter options).
-# The published runs were stopped after 19.5 min of wall clock (timeout -s INT) at 160-170 k
-# steps; results: docs/rl.md, "Goal-conditioned observations and HER".
+# (observation_type: goal, rcc_gym/envs/goal.py), set up as the goal-conditioned reaching
+# benchmarks are (Gymnasium-Robotics' Fetch tasks): the agent decides at 25 Hz (action_repeat 4:
+# each action held for 4 control periods of 0.01 s, the filter running at every one; a decision is
+# rewarded by the state it ends in), the reward is sparse (-1 until within the 2 cm of success,
+# then 0), gamma 0.95 (a horizon of 20 decisions, 0.8 s). The networks see the goal's offset
+# (goal_offset: desired - achieved goal). Each stored decision is replayed with 4 goals that the
+# episode reached later ("future"), its reward recomputed by the env's compute_reward, exactly the
+# decision's reward. 4 single envs (SB3's DummyVecEnv: HER calls compute_reward through
+# env_method), 2 gradient steps per vector step (one per 2 decisions). Actions: joint velocities
+# on the 3R (the policy picks the joint path: no posture trap), end-effector velocities on the
+# 7-joint arms (measured: 0.73 against 0.10 at 100 k decisions on the 7R, where the policy would
+# have to learn the arm's inverse kinematics to 2 cm). What each choice does: docs/rl.md, "HER".
 her:
   RCC-3R-Reach-v0: &her
     model_class: sac
-    n_timesteps: 400000
+    n_timesteps: 100000      # decisions (x 4 control periods)
     policy: MultiInputPolicy
     n_envs: 4
+    action_repeat: 4
+    action_type: joint_velocity
+    goal_offset: true
     learning_rate: 1.0e-3
     buffer_size: 1000000
-    learning_starts: 1500    # HER samples whole episodes: after the 4 envs' first (4 x 300 steps)
+    learning_starts: 1000
     batch_size: 256
     tau: 0.02
-    gamma: 0.98
+    gamma: 0.95
     train_freq: 1
-    gradient_steps: 1
+    gradient_steps: 2
     ent_coef: auto
     replay_buffer_class: HerReplayBuffer
     replay_buffer_kwargs: "dict(n_sampled_goal=4, goal_selection_strategy='future')"
-    policy_kwargs: "dict(net_arch=[128, 128])"
+    policy_kwargs: "dict(net_arch=[256, 256])"
     env_kwargs:
       observation_type: goal
-      success_bonus: 1.0
+      reward_type: sparse
       filter_kwargs: {displaced: damped_centre}
   RCC-7R-Reach-v0:
     <<: *her
-  RCC-7R-Wall-v0:
+    action_type: operational
+  RCC-7R-Wall-v0:          # the env's default filter options
     <<: *her
+    action_type: operational
+    env_kwargs:
+      observation_type: goal
+      reward_type: sparse
+  RCC-Arm-v0:              # your own arm: the 3R's block as a starting point, not tuned or measured on any arm
+    <<: *her
+  RCC-Panda-Reach-v0:      # the Franka arm at 1 kHz: not tuned or measured; action_repeat 40 decides at 25 Hz
+    <<: *her
+    action_repeat: 40
 
 # Behaviour cloning, then PPO (--algo bc): joint-velocity actions; before training, a teacher
 # (rcc_gym.agents.nearest: straight in joint space to the nearest configuration inside the box,

@@ -57,7 +57,9 @@ def test_the_recipe_is_sac_with_her_on_the_goal_observation() -> None:
         block = load_hyperparams("her", env_id)
         assert block["model_class"] == "sac" and block["policy"] == "MultiInputPolicy"
         assert block["env_kwargs"]["observation_type"] == "goal"
-        assert block["learning_starts"] > block["n_envs"] * 300  # HER samples finished episodes only
+        assert block["env_kwargs"]["reward_type"] == "sparse" and block["goal_offset"] is True
+        decisions = 300 // block["action_repeat"]  # per episode
+        assert block["learning_starts"] > block["n_envs"] * decisions  # HER samples finished episodes only
         kwargs = to_algo_kwargs(SAC, block)
         assert kwargs["replay_buffer_class"] is HerReplayBuffer
         assert kwargs["replay_buffer_kwargs"] == {"n_sampled_goal": 4, "goal_selection_strategy": "future"}
