@@ -170,3 +170,21 @@ def test_docs_pages_describe_the_project_not_its_history():
         text = page.read_text().lower()
         for phrase in ("previously", "before the fix", "today's code", "we changed"):
             assert phrase not in text, f"{page.name}: {phrase!r}"
+
+
+def test_her_recipe_described_in_the_docs_is_the_file():
+    """The HER recipe docs/rl.md describes (decision rate, reward, discount, inputs, actions) is the her block."""
+    pytest.importorskip("stable_baselines3")
+    from rcc_gym.train.hyperparams import load_hyperparams
+
+    recipe = _flat(RL.split("## HER: goal-conditioned", 1)[1].split("### Results", 1)[0])
+    quotes = ("`action_repeat: 4`", '`reward_type="sparse"`', "γ = 0.95", "`goal_offset: true`", "100 000 decisions")
+    for quoted in quotes:
+        assert quoted in recipe, quoted
+    assert "joint velocities on the 3R, end-effector velocities on the 7-joint arms" in recipe
+    for env_id in ("RCC-3R-Reach-v0", "RCC-7R-Reach-v0", "RCC-7R-Wall-v0"):
+        block = load_hyperparams("her", env_id)
+        values = (block["action_repeat"], block["gamma"], block["goal_offset"], block["n_timesteps"])
+        assert values == (4, 0.95, True, 100_000)
+        assert block["env_kwargs"]["reward_type"] == "sparse"
+        assert block["action_type"] == ("joint_velocity" if env_id == "RCC-3R-Reach-v0" else "operational")

@@ -52,6 +52,8 @@ def policies(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     root = base / "policies"
     her = base / "her-7R-wall"
     hyperparams = ["learning_starts=310", "batch_size=64", "policy_kwargs=dict(net_arch=[256, 256])", "action_repeat=2"]
+    # Filter options of its own (the wall's block has none): the card must carry them to the evaluation.
+    hyperparams += ["env_kwargs={observation_type: goal, reward_type: sparse, filter_kwargs: {envelope: 0.02}}"]
     argv = ["--algo", "her", "--env", WALL, "--timesteps", "400", "--seed", "0", "--n-envs", "1", "--out", str(her)]
     argv += ["--eval-freq", "100000", "--eval-episodes", "1", "--final-eval-episodes", "1", "--no-progress-bar"]
     assert train_main([*argv, "--hyperparams", *hyperparams]) == 0

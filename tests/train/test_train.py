@@ -191,7 +191,7 @@ def test_unknown_hyperparameter_and_env_are_named() -> None:
     with pytest.raises(HyperparamsError, match="n_stepz"):
         to_algo_kwargs(PPO, load_hyperparams("ppo", ENV, overrides={"n_stepz": 8}))
     with pytest.raises(HyperparamsError, match="RCC-Arm-v0"):
-        load_hyperparams("her", "RCC-Arm-v0")  # ppo and sac have a block for your own arm; her has none
+        load_hyperparams("bc", "RCC-Arm-v0")  # ppo, sac and her have a block for your own arm; bc has none
     with pytest.raises(HyperparamsError, match="key=value"):
         parse_overrides(["gamma"])
 

@@ -34,7 +34,7 @@ def test_her_smoke_run_through_the_filter(tmp_path: Path) -> None:
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["algo"] == "her" and metrics["timesteps"] == 640
     assert metrics["env_kwargs"]["observation_type"] == "goal"
-    assert metrics["train_steps_counted"] == 640
+    assert metrics["train_steps_counted"] == 640 * metrics["action_repeat"]  # every control period of training
     assert metrics["violations_train"] == dict.fromkeys(COST_KINDS, 0)
     assert metrics["violations_eval"] == dict.fromkeys(COST_KINDS, 0)
     with pytest.raises(AssertionError, match="You must pass an environment when using `HerReplayBuffer`"):
@@ -72,7 +72,7 @@ def test_the_recipe_is_sac_with_her_on_the_goal_observation() -> None:
         (["model_class=ppo"], "model_class must be one of"),
         (["replay_buffer_class=DictReplayBuffer"], "replay_buffer_class must be one of"),
         (["env_kwargs={observation_type: flat}"], "HerReplayBuffer needs env_kwargs: {observation_type: goal}"),
-        (["vec_env=batched"], "HerReplayBuffer needs vec_env: dummy"),
+        (["vec_env=batched", "action_repeat=1"], "HerReplayBuffer needs vec_env: dummy"),
     ],
 )
 def test_her_misconfigurations_are_refused(
@@ -115,7 +115,8 @@ def test_her_with_held_actions_stores_the_rewards_compute_reward_gives(tmp_path:
 
     from rcc_gym.wrappers import ActionRepeat
 
-    env = ActionRepeat(gym.make(ENV, observation_type="goal", reward_type="sparse"), repeat=4)
+    options = training_env_options(str(tmp_path / "model.zip"), "rcc")  # the block's action type, among them
+    env = ActionRepeat(gym.make(ENV, reward_type="sparse", **options), repeat=4)
     obs, _ = env.reset(seed=0)
     for _ in range(75):
         obs, reward, _, truncated, info = env.step(agent.model.predict(obs, deterministic=True)[0])
