@@ -249,7 +249,10 @@ def _model_classes(path: str) -> list[Any]:
     except (OSError, KeyError, ValueError, AttributeError, zipfile.BadZipFile):
         module = ""  # the loaders below say what is wrong with the file
     if module.startswith("sb3_contrib.tqc"):
-        from sb3_contrib import TQC  # the train extra installs sb3-contrib
+        from rcc_gym.extras import require
+
+        require("sb3_contrib", "train", f"agent {path} (a TQC policy)", load=False)
+        from sb3_contrib import TQC
 
         return [TQC]
     return [SAC, PPO]

@@ -132,7 +132,7 @@ def space_shapes(space: Any) -> Any:
 
 
 def policy_class(card: dict[str, Any]) -> type:
-    """The policy class that ``card["policy_class"]`` names (``module``, ``qualname``), of stable-baselines3 only.
+    """The policy class that ``card["policy_class"]`` names: a class of stable-baselines3 or sb3-contrib.
 
     Raises:
         InvalidConfigError: a class outside :data:`POLICY_MODULES`, or one that does not import.

@@ -14,7 +14,8 @@ reward — plus the one method a goal-conditioned env has:
     the step returned (:meth:`ArmBatch.compute_reward
     <rcc_gym.envs.arm_batch.ArmBatch.compute_reward>`): the reward is a
     function of the two goals alone, ``-distance_weight·‖x* − x‖ +
-    success_bonus·[‖x* − x‖ < success_radius]``; ``info`` is not read. The
+    success_bonus·[‖x* − x‖ < success_radius]`` (the sparse reward:
+    ``[‖x* − x‖ < success_radius] − 1``); ``info`` is not read. The
     costs are not part of the reward, and ``joint_shaping``, the one reward
     term that depends on more (the configuration the target was drawn from),
     is refused with ``observation_type="goal"``.

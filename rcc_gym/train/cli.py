@@ -26,7 +26,7 @@ Example::
     python -m rcc_gym.train --algo sac --env RCC-3R-Reach-v0 --safety-filter none \
         --timesteps 50000 --seed 0 --out runs/train/sac-3r-none-s0
 
-``--algo her`` trains SAC with SB3's ``HerReplayBuffer`` on the goal-conditioned
+``--algo her`` trains SAC or TQC with SB3's ``HerReplayBuffer`` on the goal-conditioned
 observation (``observation_type="goal"``, :mod:`rcc_gym.envs.goal`). ``--algo bc``
 trains PPO from a policy cloned from a teacher's demonstrations through the
 same filter (the block's ``demonstrations`` key, :mod:`rcc_gym.train.demonstrations`)::

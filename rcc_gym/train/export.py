@@ -64,7 +64,7 @@ TRAINING_FIELDS = (
     "mean_final_distance",
     "violating_steps_train",
 )
-"""What a card copies of the run's ``metrics.json`` (its final evaluation is on other episodes than the card's)."""
+"""What a card copies of the run's ``metrics.json`` (its final evaluation: the card's episodes for a seed-0 run)."""
 
 HELD_OUT_SEED = 1_000_000
 """The first episode seed of the evaluation: that of the training runs' final evaluation (``EVAL_SEED_OFFSET``)."""
@@ -136,24 +136,31 @@ def algorithm_of(model: Any) -> str:
     """``sac``, ``tqc`` or ``ppo``: the algorithm whose policy ``model`` acts with.
 
     Read from the policy's module (``stable_baselines3.sac.policies``, ``sb3_contrib.tqc.policies``), not the
-    model's class: the first of the classes that load a ``.zip`` (TQC before SAC) may load another's policy.
+    model's class, which a ``.zip`` of another algorithm's policy could be loaded with.
     """
     parts = type(model.policy).__module__.split(".")
     return parts[1] if len(parts) > 2 and parts[1] != "common" else type(model).__name__.lower()
 
 
 def _observations(env_id: str, model: Any, env_kwargs: dict[str, Any], episodes: int, seed: int) -> Iterator[Any]:
-    """The observations of ``episodes`` episodes of ``model`` (SB3's ``predict``) through ``env_kwargs``' env."""
+    """The observations at which ``model`` decides in ``episodes`` episodes of ``env_kwargs``' env.
+
+    SB3's ``predict``, each action held ``action_repeat`` periods as in training.
+    """
     import gymnasium as gym
 
+    repeat = int(getattr(model, "action_repeat", 1))
     env = gym.make(env_id, **env_kwargs)
     try:
         for i in range(episodes):
             obs, _ = env.reset(seed=seed + i)
-            done = False
+            done, age, action = False, repeat, None
             while not done:
-                yield obs
-                obs, _, terminated, truncated, _ = env.step(model.predict(obs, deterministic=True)[0])
+                if age >= repeat:
+                    yield obs
+                    action, age = model.predict(obs, deterministic=True)[0], 0
+                obs, _, terminated, truncated, _ = env.step(action)
+                age += 1
                 done = terminated or truncated
     finally:
         env.close()
@@ -236,6 +243,14 @@ def export(
     trained = dict(getattr(model, "training_env_kwargs", None) or (metrics or {}).get("env_kwargs") or {})
     safety_filter = str(trained.get("safety_filter", "rcc"))
     env_kwargs = {key: trained[key] for key in ("action_type", "observation_type") if key in trained}
+    # Reward settings do not change what the policy meets; any other option does, and the card carries none.
+    reward_only = {"safety_filter", "filter_kwargs", "reward_type", "distance_weight", "success_bonus", "joint_shaping"}
+    other = sorted(set(trained) - set(env_kwargs) - reward_only)
+    if other:
+        raise InvalidConfigError(
+            f"{model_path} was trained with env options {other}: a shipped policy is evaluated on the env id's "
+            "defaults (action and observation type, filter options aside); train it without them"
+        )
     if trained.get("filter_kwargs"):
         env_kwargs["filter_kwargs"] = dict(trained["filter_kwargs"])
     env_kwargs = json.loads(json.dumps(env_kwargs))  # as the card will give them back

@@ -49,6 +49,8 @@ from stable_baselines3.common.utils import obs_as_tensor
 from torch import nn
 from torch.nn import functional as F
 
+from rcc_gym.errors import InvalidConfigError
+
 Array = np.ndarray
 
 
@@ -177,8 +179,17 @@ class PPOLagrangian(PPO):
         lagrangian_init: float = 0.001,
         **kwargs: Any,
     ) -> None:
-        if lagrangian_lr < 0 or lagrangian_init < 0:
-            raise ValueError(f"lagrangian_lr and lagrangian_init must be >= 0, got {lagrangian_lr}, {lagrangian_init}")
+        for name, value in (
+            ("cost_limit", cost_limit),
+            ("lagrangian_lr", lagrangian_lr),
+            ("lagrangian_init", lagrangian_init),
+        ):
+            if (
+                isinstance(value, bool)
+                or not isinstance(value, (int, float))
+                or not (np.isfinite(value) and value >= 0)
+            ):
+                raise InvalidConfigError(f"{name} must be a finite number >= 0, got {value!r}")
         self.cost_limit, self.lagrangian_lr, self.lagrangian_init = float(cost_limit), lagrangian_lr, lagrangian_init
         self._finished_costs: list[float] = []
         self._rollout_cost = 0.0
@@ -221,8 +232,9 @@ class PPOLagrangian(PPO):
         """J_c of the last rollout [cost per episode] and how many episodes ended in it."""
         if self._finished_costs:
             return float(np.mean(self._finished_costs)), len(self._finished_costs)
-        lengths = [info["l"] for info in self.ep_info_buffer]
+        lengths = [info["l"] for info in self.ep_info_buffer]  # control periods (Monitor is inside ActionRepeat)
         length = np.mean(lengths) if lengths else getattr(self.env.get_attr("spec")[0], "max_episode_steps", None)
+        length = None if length is None else length / int(getattr(self, "action_repeat", 1))  # in decisions
         per_step = self._rollout_cost / (self.n_steps * self.n_envs)
         return float(per_step * (length or self.n_steps)), 0
 

@@ -326,13 +326,14 @@ def test_the_shipped_policies_take_at_most_5_mb():
 
 
 def _reaches_its_published_success(env_id: str) -> None:
-    """The first 10 of the card's evaluation episodes, same seeds, through the trained filter: no fewer successes."""
+    """The first 10 of the card's evaluation episodes, same seeds, through the trained filter: each success kept."""
     card = read_card(env_id)
     published = card["evaluation"]
     episodes = min(10, published["episodes"])
     row = evaluate(env_id, card["safety_filter"], "pretrained", episodes, published["seed"])
     expected = [i for i in published["successes"] if i < episodes]
-    assert sum(row["successes"]) >= len(expected), (row["successes"], expected)
+    solved = [i for i, success in enumerate(row["successes"]) if success]
+    assert set(expected) <= set(solved), (solved, expected)  # every published success among them, episode by episode
     assert row["violations"] == dict.fromkeys(COST_KINDS, 0) and row["violating_steps"] == 0
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 pytest.importorskip("stable_baselines3")
@@ -123,3 +124,42 @@ def test_her_with_held_actions_stores_the_rewards_compute_reward_gives(tmp_path:
         assert reward == env.unwrapped.compute_reward(obs["achieved_goal"], obs["desired_goal"], info)
         assert reward in (-1.0, 0.0)
     assert truncated  # 75 decisions of 4 periods are the 300-period episode
+
+
+def test_her_buffer_of_held_actions_holds_compute_rewards() -> None:
+    """The stored rewards of decisions held 4 periods (the trainer's ActionRepeat wrapping) are compute_reward's.
+
+    Checked on the replay buffer itself, transition by transition: with ActionRepeat's ``reward="sum"`` the
+    stored rewards would be sums over 4 periods (down to -4), which no goal's compute_reward gives.
+    """
+    from stable_baselines3.common.env_util import make_vec_env
+
+    from rcc_gym.wrappers import ActionRepeat
+
+    kwargs = {"observation_type": "goal", "reward_type": "sparse"}
+    held = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": 4}}  # as python -m rcc_gym.train wraps
+    venv = make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=kwargs, **held)
+    model = SAC(
+        "MultiInputPolicy",
+        venv,
+        replay_buffer_class=HerReplayBuffer,
+        replay_buffer_kwargs={"n_sampled_goal": 4, "goal_selection_strategy": "future"},
+        learning_starts=10_000,  # collection only
+        buffer_size=1000,
+        seed=0,
+        device="cpu",
+    )
+    model.learn(300)  # 150 decisions per env: two whole episodes of 75
+    buf = model.replay_buffer
+    stored = buf.rewards[: buf.pos].ravel()
+    achieved = buf.next_observations["achieved_goal"][: buf.pos].reshape(-1, 2)
+    desired = buf.next_observations["desired_goal"][: buf.pos].reshape(-1, 2)
+    arm = venv.envs[0].unwrapped
+    np.testing.assert_array_equal(stored, arm.compute_reward(achieved, desired, None).astype(np.float32))
+    assert set(np.unique(stored)) <= {-1.0, 0.0} and len(stored) == 300
+    # The relabelled samples HER draws are the env's rewards of their new goals, as with single periods.
+    sample = buf.sample(64, env=None)
+    relabelled = arm.compute_reward(
+        sample.next_observations["achieved_goal"].numpy(), sample.next_observations["desired_goal"].numpy(), None
+    )
+    np.testing.assert_allclose(sample.rewards.numpy().ravel(), relabelled, atol=1e-6)
