@@ -197,7 +197,32 @@ class ModelAgent:
         return predict(self.model, obs, self.deterministic)
 
 
-class PolicyAgent:
+class HeldActions:
+    """An agent that decides every ``action_repeat`` control periods and holds its action in between, as trained.
+
+    Subclasses set ``action_repeat`` and give :meth:`decide`; :meth:`reset` after each ``env.reset``.
+    """
+
+    action_repeat: int = 1
+    _held: np.ndarray | None = None
+    _age: int = 0
+
+    def decide(self, obs: Any) -> np.ndarray:
+        """One decision for ``obs``."""
+        raise NotImplementedError
+
+    def reset(self) -> None:
+        """Forget the held action."""
+        self._held, self._age = None, 0
+
+    def __call__(self, obs: Any) -> np.ndarray:
+        if self._held is None or self._age >= self.action_repeat:
+            self._held, self._age = np.asarray(self.decide(obs), dtype=np.float32), 0
+        self._age += 1
+        return self._held.copy()
+
+
+class PolicyAgent(HeldActions):
     """A trained stable-baselines3 policy loaded from a ``.zip`` (deterministic actions).
 
     A model trained with ``action_repeat = k`` (``python -m train`` saves it in
@@ -223,19 +248,10 @@ class PolicyAgent:
             raise ValueError(f"cannot load a model from {path!r}: {'; '.join(errors)}")
         self.name = path
         self.action_repeat = int(getattr(self.model, "action_repeat", 1))
-        self._held: np.ndarray | None = None
-        self._age = 0
 
-    def reset(self) -> None:
-        """Forget the held action."""
-        self._held, self._age = None, 0
-
-    def __call__(self, obs: np.ndarray) -> np.ndarray:
-        if self._held is None or self._age >= self.action_repeat:
-            action = predict(self.model, obs)
-            self._held, self._age = np.asarray(action, dtype=np.float32), 0
-        self._age += 1
-        return self._held.copy()
+    def decide(self, obs: np.ndarray) -> np.ndarray:
+        """The model's deterministic action (observations scaled as in training)."""
+        return predict(self.model, obs)
 
 
 def _model_classes(path: str) -> list[Any]:

@@ -46,6 +46,7 @@ from typing import Any
 
 import numpy as np
 
+from rcc_gym.agents.operators import HeldActions
 from rcc_gym.errors import InvalidConfigError
 
 PRETRAINED = "pretrained"
@@ -164,7 +165,7 @@ def file_sha256(path: str | Path) -> str:
     return hashlib.sha256(Path(path).read_bytes()).hexdigest()
 
 
-class PretrainedPolicy:
+class PretrainedPolicy(HeldActions):
     """A shipped policy: ``policy(obs) -> action``, each action held ``action_repeat`` control periods.
 
     Built by :func:`pretrained`. Deterministic actions (the mean, as
@@ -184,8 +185,6 @@ class PretrainedPolicy:
     def __init__(self, env_id: str, card: dict[str, Any], policy: Any) -> None:
         self.env_id, self.card, self.policy = env_id, card, policy
         self.action_repeat = int(card.get("action_repeat", 1))
-        self._held: np.ndarray | None = None
-        self._age = 0
 
     @property
     def safety_filter(self) -> str:
@@ -240,15 +239,9 @@ class PretrainedPolicy:
         action, _ = self.policy.predict(observation, deterministic=deterministic)
         return action, None
 
-    def reset(self) -> None:
-        """Forget the held action (call after ``env.reset``)."""
-        self._held, self._age = None, 0
-
-    def __call__(self, obs: Any) -> np.ndarray:
-        if self._held is None or self._age >= self.action_repeat:
-            self._held, self._age = np.asarray(self.predict(obs)[0], dtype=np.float32), 0
-        self._age += 1
-        return self._held.copy()
+    def decide(self, obs: Any) -> np.ndarray:
+        """One decision (:meth:`predict`'s action); calling the policy holds it ``action_repeat`` periods."""
+        return self.predict(obs)[0]
 
     def __repr__(self) -> str:
         return f"PretrainedPolicy({self.env_id!r}, {self.card.get('algo')!r}, through {self.safety_filter!r})"
