@@ -28,7 +28,8 @@ row per filter, ``nearest``: the teacher of ``python -m train --algo bc`` (its g
 (:class:`rcc_gym.agents.nearest.NearestConfigurationOperator`), straight in
 joint space to the nearest configuration in the box (and clear of the wall)
 whose end effector is the target, a function of what a policy observes
-where the oracle's ``q*`` is not. With ``--policy``, a trained model is
+where the oracle's ``q*`` is not; at the wall, through a via configuration
+where the straight segment would cross it. With ``--policy``, a trained model is
 evaluated on the same episodes (with its training run's action type), and
 the episodes it and the operational controller solve are compared; every
 row through the filter then uses the filter options of the policy's

@@ -24,6 +24,17 @@ average over that family.
 The problem is solved by SLSQP (SciPy) from several starts: ``q0``, the
 drawn configuration ``q*`` when known, and random configurations in the
 box; the nearest of the converged solutions is kept.
+
+With obstacles the straight segment to ``q_n`` can cross one (the wall
+between a start and a target on its two sides): the filter then stops the
+arm at the wall, and the teacher misses. :meth:`NearestSolver.path` keeps
+the segment clear: the nearest configuration when its segment keeps
+``path_clearance``; else the nearest configuration among those whose
+segment does (the clearance at points along the segment as constraints);
+else a detour through one via configuration, the shortest of random
+candidates whose two segments are clear. On ``RCC-7R-Wall-v0`` about 3 % of
+the episodes need the second or the third; the teacher's success there
+goes from 0.97 to 1.00 (``python -m benchmarks.reach_ceiling --nearest``).
 """
 
 from __future__ import annotations
@@ -56,6 +67,9 @@ class NearestSolver:
         margin: distance [rad] kept inside each position limit, >= 0.
         clearance: smallest link/obstacle distance [m] at the solution (ignored without obstacles).
         starts: random starts on top of ``q0`` and ``q*``, >= 0.
+        path_clearance: smallest link/obstacle distance [m] along a segment of :meth:`path`.
+        segment_samples: configurations checked along a segment, >= 2.
+        via_samples: random via configurations :meth:`path` tries for a detour, >= 0.
     """
 
     kinematics: ArmKinematics
@@ -63,6 +77,9 @@ class NearestSolver:
     margin: float = 0.05
     clearance: float = 0.03
     starts: int = 8
+    path_clearance: float = 0.02
+    segment_samples: int = 81
+    via_samples: int = 300
 
     def __post_init__(self) -> None:
         span = self.limits.q_max - self.limits.q_min
@@ -70,8 +87,12 @@ class NearestSolver:
             raise InvalidConfigError(f"margin must be in [0, half the smallest range) [rad], got {self.margin!r}")
         if not (np.isfinite(self.clearance) and self.clearance >= 0.0):
             raise InvalidConfigError(f"clearance must be >= 0 [m], got {self.clearance!r}")
-        if isinstance(self.starts, bool) or not isinstance(self.starts, int) or self.starts < 0:
-            raise InvalidConfigError(f"starts must be an integer >= 0, got {self.starts!r}")
+        if not (np.isfinite(self.path_clearance) and self.path_clearance >= 0.0):
+            raise InvalidConfigError(f"path_clearance must be >= 0 [m], got {self.path_clearance!r}")
+        for name, low in (("starts", 0), ("segment_samples", 2), ("via_samples", 0)):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < low:
+                raise InvalidConfigError(f"{name} must be an integer >= {low}, got {value!r}")
 
     @property
     def box(self) -> tuple[FloatArray, FloatArray]:
@@ -95,6 +116,75 @@ class NearestSolver:
         ``hint``: a known solution (the drawn configuration) used as one more start.
         ``rng`` draws the random starts (a fixed default seed when ``None``).
         """
+        return self._nearest(q0, target, hint, rng, clear_segment=False)
+
+    def path(
+        self,
+        q0: FloatArray,
+        target: FloatArray,
+        hint: FloatArray | None = None,
+        rng: np.random.Generator | None = None,
+    ) -> FloatArray | None:
+        """Waypoints [rad] (k, n) of a straight-line path from ``q0`` that reaches ``target``, or ``None``.
+
+        ``k = 1`` (a nearest configuration) or ``k = 2`` (a via configuration,
+        then the nearest one); every segment keeps ``path_clearance`` from the
+        obstacles at its ``segment_samples`` points (module docstring). Without
+        obstacles: the nearest configuration. ``None`` where no solution is
+        found; where none has a clear path, the plain nearest one alone.
+        """
+        rng = np.random.default_rng(0) if rng is None else rng
+        q0 = np.asarray(q0, dtype=np.float64)
+        goal = self.solve(q0, target, hint, rng)
+        if goal is None or len(self.kinematics.pairs) == 0:
+            return None if goal is None else goal[None]
+        data = mujoco.MjData(self.kinematics.model)
+        if self.segment_clearance(q0, goal, data) >= self.path_clearance:
+            return goal[None]
+        clear = self._nearest(q0, target, hint, rng, clear_segment=True)
+        if clear is not None:
+            return clear[None]
+        via = self._via(q0, goal, rng, data)
+        return goal[None] if via is None else np.stack([via, goal])
+
+    def segment_clearance(self, a: FloatArray, b: FloatArray, data: mujoco.MjData | None = None) -> float:
+        """Smallest link/obstacle distance [m] at ``segment_samples`` configurations from ``a`` to ``b`` [rad]."""
+        kin = self.kinematics
+        data = mujoco.MjData(kin.model) if data is None else data
+        smallest = np.inf
+        for s in np.linspace(0.0, 1.0, self.segment_samples):
+            kin.update(data, a + s * (b - a), jacobians=False)
+            smallest = min(smallest, float(kin.distances(data).min()))
+        return smallest
+
+    def _via(
+        self, q0: FloatArray, goal: FloatArray, rng: np.random.Generator, data: mujoco.MjData
+    ) -> FloatArray | None:
+        """The via configuration of the shortest clear two-segment path among ``via_samples`` random ones."""
+        lo, hi = self.box
+        w = self.weights
+        best, best_length = None, np.inf
+        for _ in range(self.via_samples):
+            via = rng.uniform(lo, hi)
+            length = np.linalg.norm(w * (via - q0)) + np.linalg.norm(w * (goal - via))  # [s] at the speed limits
+            if length >= best_length:
+                continue
+            if self.segment_clearance(q0, via, data) < self.path_clearance:
+                continue
+            if self.segment_clearance(via, goal, data) < self.path_clearance:
+                continue
+            best, best_length = via, length
+        return best
+
+    def _nearest(
+        self,
+        q0: FloatArray,
+        target: FloatArray,
+        hint: FloatArray | None,
+        rng: np.random.Generator | None,
+        clear_segment: bool,
+    ) -> FloatArray | None:
+        """:meth:`solve`; with ``clear_segment``, among the solutions whose segment from ``q0`` keeps the clearance."""
         from scipy.optimize import minimize
 
         kin, n = self.kinematics, self.limits.q_min.shape[0]
@@ -114,6 +204,11 @@ class NearestSolver:
             kin.update(data, q)
             return kin.ee_jacobian(data)
 
+        def gradient(q: FloatArray) -> FloatArray:  # of the pair distances [m/rad] (m, n): -n^T J_p(A)
+            kin.update(data, q)
+            pairs = kin.obstacle_pairs(data)
+            return -np.einsum("mi,min->mn", pairs.normal, pairs.jacobian)
+
         constraints = [{"type": "eq", "fun": residual, "jac": residual_jac}]
         if obstacles:
 
@@ -121,7 +216,21 @@ class NearestSolver:
                 kin.update(data, q, jacobians=False)
                 return kin.distances(data) - self.clearance
 
-            constraints.append({"type": "ineq", "fun": clear})
+            constraints.append({"type": "ineq", "fun": clear, "jac": gradient})
+        if clear_segment:  # the clearance at a coarse set of points along the segment; checked finely below
+            along = np.linspace(0.0, 1.0, max(3, self.segment_samples // 3))[1:-1]
+
+            def clear_along(q: FloatArray) -> FloatArray:
+                out = []
+                for s in along:
+                    kin.update(data, q0 + s * (q - q0), jacobians=False)
+                    out.append(kin.distances(data))
+                return np.concatenate(out) - self.clearance
+
+            def clear_along_jac(q: FloatArray) -> FloatArray:  # d/dq of d(q0 + s (q - q0)) = s * gradient there
+                return np.concatenate([s * gradient(q0 + s * (q - q0)) for s in along])
+
+            constraints.append({"type": "ineq", "fun": clear_along, "jac": clear_along_jac})
         seeds = [np.clip(q0, lo, hi)] + ([np.clip(hint, lo, hi)] if hint is not None else [])
         seeds += [rng.uniform(lo, hi) for _ in range(self.starts)]
         best, best_cost = None, np.inf
@@ -141,9 +250,27 @@ class NearestSolver:
             if obstacles and clear(q).min() < -1e-6:
                 continue
             cost = float(np.sum(w2 * (q - q0) ** 2))
-            if cost < best_cost:
-                best, best_cost = q.reshape(n), cost
+            if cost >= best_cost:
+                continue
+            if clear_segment and self.segment_clearance(q0, q) < self.path_clearance:
+                continue
+            best, best_cost = q.reshape(n), cost
         return best
+
+
+VIA_REACHED = 0.05
+"""A via configuration is passed when every joint is within this distance [rad] of it."""
+
+
+def heading(q: FloatArray, via: FloatArray, goal: FloatArray) -> FloatArray:
+    """The configuration (..., n) [rad] each row heads for: its ``via`` until passed, then its ``goal``.
+
+    ``via`` rows of NaN have no (or no more) via configuration; a row passed
+    (:data:`VIA_REACHED`) is set to NaN in place.
+    """
+    passed = np.all(np.abs(q - via) < VIA_REACHED, axis=-1)
+    via[passed] = np.nan
+    return np.where(np.isnan(via), goal, via)
 
 
 def straight_action(q: FloatArray, goal: FloatArray, limits: JointLimits, gain: float) -> FloatArray:
@@ -162,10 +289,11 @@ def straight_action(q: FloatArray, goal: FloatArray, limits: JointLimits, gain: 
 class NearestConfigurationOperator(Operator):
     r"""A teacher: straight in joint space to the nearest configuration that reaches the target.
 
-    At :meth:`reset` it solves for the nearest configuration ``q_n``
-    (:class:`NearestSolver`, from the start, the drawn configuration and
-    random starts); each step it drives the joints toward it with
-    :func:`straight_action` at ``gain``. Joint-velocity actions: that
+    At :meth:`reset` it plans a clear straight-line path to a nearest
+    configuration ``q_n`` (:meth:`NearestSolver.path`, from the start, the
+    drawn configuration and random starts; through a via configuration where
+    the straight one would meet an obstacle); each step it drives the joints
+    toward the next waypoint with :func:`straight_action` at ``gain``. Joint-velocity actions: that
     action. Hybrid actions: the proportional end-effector action
     ``clip(ee_gain·(x* − x)/ee_speed, −1, 1)`` (the last centimetres, through
     the filter's inverse kinematics) with the straight joint action (the
@@ -181,6 +309,7 @@ class NearestConfigurationOperator(Operator):
 
     Attributes:
         goal: the configuration [rad] (n,) the joints head for in this episode (after :meth:`reset`).
+        via: the via configuration [rad] (n,) to pass first, NaN where there is none (or no more).
     """
 
     name = "nearest"
@@ -207,18 +336,23 @@ class NearestConfigurationOperator(Operator):
         self.gain, self.ee_gain = float(gain), float(ee_gain)
         self.solver = solver or NearestSolver(arm.kinematics, arm.limits)
         self.goal: FloatArray | None = None
+        self.via = np.full(arm.n, np.nan)
 
     def reset(self) -> None:
         arm = self.arm
         hint = arm.target_configuration
-        goal = self.solver.solve(arm.q, arm.target, hint, self.rng)
-        self.goal = goal if goal is not None else (hint if hint is not None else arm.q)
+        path = self.solver.path(arm.q, arm.target, hint, self.rng)
+        if path is None:
+            self.goal = hint if hint is not None else arm.q
+        else:
+            self.goal = path[-1]
+        self.via = path[0].copy() if path is not None and len(path) == 2 else np.full(arm.n, np.nan)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
         if self.goal is None:
             self.reset()
         arm = self.arm
-        joints = straight_action(arm.q, self.goal, arm.limits, self.gain)
+        joints = straight_action(arm.q, heading(arm.q, self.via, self.goal), arm.limits, self.gain)
         if arm.action_type == "joint_velocity":
             return joints.astype(np.float32)
         ee = np.clip(self.ee_gain * (arm.target - arm.ee_position) / arm.ee_speed, -1.0, 1.0)

@@ -3,8 +3,10 @@ r"""Demonstrations of a teacher through the training filter, and behaviour cloni
 The teacher is :class:`~rcc_gym.agents.nearest.NearestConfigurationOperator`'s
 law: joint-velocity actions straight at the nearest configuration whose end
 effector is the target (:class:`~rcc_gym.agents.nearest.NearestSolver`,
-solved once per episode at reset). Along its own path that action is a
-function of the observation (``q`` and ``x*``), so a policy can copy it.
+solved once per episode at reset, with a via configuration where the
+straight path would meet an obstacle: :meth:`~rcc_gym.agents.nearest.NearestSolver.path`).
+Along its own path that action is a function of the observation (``q`` and
+``x*``), so a policy can copy it (a detour's corner aside).
 
 :func:`collect` runs the teacher in the batched env (the training env's id
 and options, so the same filter and reward) on fresh episodes, seeded from
@@ -26,7 +28,7 @@ from typing import Any
 
 import numpy as np
 
-from rcc_gym.agents.nearest import TEACHER_GAIN, NearestSolver, straight_action
+from rcc_gym.agents.nearest import TEACHER_GAIN, NearestSolver, heading, straight_action
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.evaluation import batched_episodes
 
@@ -165,11 +167,13 @@ def collect(
         arm = venv.unwrapped
         solver = NearestSolver(arm.batch.kinematics, arm.limits, starts=starts)
         q0, targets, drawn = arm.q, arm.target, arm.target_configuration
-        goals = np.empty_like(q0)
+        goals, via = np.empty_like(q0), np.full_like(q0, np.nan)
         for i in range(venv.num_envs):
-            goal = solver.solve(q0[i], targets[i], drawn[i], rng)
-            solved.append(goal is not None)
-            goals[i] = drawn[i] if goal is None else goal
+            path = solver.path(q0[i], targets[i], drawn[i], rng)
+            solved.append(path is not None)
+            goals[i] = drawn[i] if path is None else path[-1]
+            if path is not None and len(path) == 2:
+                via[i] = path[0]
         steps = arm.max_episode_steps
         o = np.empty((steps, *obs.shape), np.float32)
         a = np.empty((steps, venv.num_envs, arm.n), np.float32)
@@ -178,7 +182,7 @@ def collect(
         for k in range(steps):
             o[k] = obs
             if student is None:
-                a[k] = straight_action(arm.q, goals, arm.limits, gain)
+                a[k] = straight_action(arm.q, heading(arm.q, via, goals), arm.limits, gain)
                 obs, r[k], _, _, info = venv.step(a[k])
             else:
                 if k % every == 0:

@@ -7,7 +7,14 @@ import numpy as np
 import pytest
 
 import rcc_gym  # noqa: F401
-from rcc_gym.agents.nearest import TOLERANCE, NearestConfigurationOperator, NearestSolver, straight_action
+from rcc_gym.agents.nearest import (
+    TOLERANCE,
+    VIA_REACHED,
+    NearestConfigurationOperator,
+    NearestSolver,
+    heading,
+    straight_action,
+)
 from rcc_gym.errors import InvalidConfigError
 from rcc_gym.evaluation import run_episode
 
@@ -63,6 +70,61 @@ def test_wall_solution_keeps_the_clearance() -> None:
     env.close()
 
 
+@pytest.mark.parametrize(("seed", "waypoints"), [(1_000_127, 1), (1_000_050, 2)])
+def test_wall_path_keeps_clear_where_the_straight_segment_to_the_nearest_configuration_crosses_the_wall(
+    seed: int, waypoints: int
+) -> None:
+    env, _ = _episode("RCC-7R-Wall-v0", seed)
+    arm = env.unwrapped
+    solver = NearestSolver(arm.kinematics, arm.limits, starts=2)  # the wall's demonstrations' solver
+    q0, target, drawn = arm.q, arm.target, arm.target_configuration
+    nearest = solver.solve(q0, target, drawn, np.random.default_rng(0))
+    assert solver.segment_clearance(q0, nearest) < 0.0  # the straight segment goes through the wall
+    path = solver.path(q0, target, drawn, np.random.default_rng(0))
+    assert path.shape == (waypoints, 7)  # another nearest configuration (1), or a via one first (2)
+    starts = [q0, *path[:-1]]
+    assert min(solver.segment_clearance(a, b) for a, b in zip(starts, path, strict=True)) >= solver.path_clearance
+    assert np.linalg.norm(arm.kinematics.forward(path[-1]) - target) < TOLERANCE
+    lo, hi = solver.box
+    assert np.all(path >= lo - 1e-9) and np.all(path <= hi + 1e-9)
+    env.close()
+
+
+def test_path_is_the_nearest_configuration_without_obstacles() -> None:
+    env, solver = _episode("RCC-7R-Reach-v0", 3)
+    arm = env.unwrapped
+    path = solver.path(arm.q, arm.target, arm.target_configuration, np.random.default_rng(0))
+    nearest = solver.solve(arm.q, arm.target, arm.target_configuration, np.random.default_rng(0))
+    np.testing.assert_array_equal(path, nearest[None])
+    env.close()
+
+
+def test_heading_passes_the_via_configuration_then_aims_at_the_goal() -> None:
+    goal, via = np.zeros((2, 3)), np.array([[1.0, 1.0, 1.0], [np.nan] * 3])
+    q = np.array([[0.5, 0.5, 0.5], [0.2, 0.2, 0.2]])
+    np.testing.assert_array_equal(heading(q, via, goal), [[1.0, 1.0, 1.0], [0.0, 0.0, 0.0]])
+    q[0] = 1.0 - 0.5 * VIA_REACHED  # within reach of the via configuration: passed, for good
+    np.testing.assert_array_equal(heading(q, via, goal), goal)
+    assert np.isnan(via).all()
+    np.testing.assert_array_equal(heading(np.full((2, 3), 0.5), via, goal), goal)
+
+
+@pytest.mark.parametrize("seed", [1_000_017, 1_000_127])
+def test_wall_teacher_reaches_targets_behind_the_wall_that_the_straight_path_misses(
+    seed: int, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    env = gym.make("RCC-7R-Wall-v0", action_type="joint_velocity")
+    record = run_episode(env, NearestConfigurationOperator(env, seed=0), seed=seed)
+    assert record.success[-1] and not record.violating.any()
+    # the same teacher straight at the plain nearest configuration: the filter stops the arm at the wall
+    monkeypatch.setattr(
+        NearestSolver, "path", lambda self, q0, target, hint, rng: self.solve(q0, target, hint, rng)[None]
+    )
+    record = run_episode(env, NearestConfigurationOperator(env, seed=0), seed=seed)
+    assert not record.success[-1] and not record.violating.any()
+    env.close()
+
+
 def test_straight_action_keeps_the_direction_and_the_action_box() -> None:
     env, _ = _episode("RCC-7R-Reach-v0", 0)
     lim = env.unwrapped.limits
@@ -101,6 +163,10 @@ def test_teacher_rejects_operational_actions_and_bad_gains() -> None:
         NearestSolver(arm.kinematics, arm.limits, margin=-0.1)
     with pytest.raises(InvalidConfigError, match="starts"):
         NearestSolver(arm.kinematics, arm.limits, starts=-1)
+    with pytest.raises(InvalidConfigError, match="segment_samples"):
+        NearestSolver(arm.kinematics, arm.limits, segment_samples=1)
+    with pytest.raises(InvalidConfigError, match="path_clearance"):
+        NearestSolver(arm.kinematics, arm.limits, path_clearance=float("nan"))
     env.close()
 
 
