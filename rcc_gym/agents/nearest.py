@@ -33,8 +33,10 @@ the segment clear: the nearest configuration when its segment keeps
 segment does (the clearance at points along the segment as constraints);
 else a detour through one via configuration, the shortest of random
 candidates whose two segments are clear. On ``RCC-7R-Wall-v0`` about 3 % of
-the episodes need the second or the third; the teacher's success there
-goes from 0.97 to 1.00 (``python -m benchmarks.reach_ceiling --nearest``).
+the episodes need the second or the third; the teacher's success on a
+training run's 3072 demonstration episodes goes from 0.96 to 0.99 (0.99 on
+the 100 evaluation episodes: ``python -m benchmarks.reach_ceiling --env
+RCC-7R-Wall-v0 --nearest``).
 """
 
 from __future__ import annotations
