@@ -295,8 +295,8 @@ class NearestConfigurationOperator(Operator):
     configuration ``q_n`` (:meth:`NearestSolver.path`, from the start, the
     drawn configuration and random starts; through a via configuration where
     the straight one would meet an obstacle); each step it drives the joints
-    toward the next waypoint with :func:`straight_action` at ``gain``. Joint-velocity actions: that
-    action. Hybrid actions: the proportional end-effector action
+    toward the next waypoint with :func:`straight_action` at ``gain``.
+    Joint-velocity actions: that action. Hybrid actions: the proportional end-effector action
     ``clip(ee_gain·(x* − x)/ee_speed, −1, 1)`` (the last centimetres, through
     the filter's inverse kinematics) with the straight joint action (the
     posture) as the joint part. Where no solution is found, the joints aim at
@@ -344,10 +344,8 @@ class NearestConfigurationOperator(Operator):
         arm = self.arm
         hint = arm.target_configuration
         path = self.solver.path(arm.q, arm.target, hint, self.rng)
-        if path is None:
-            self.goal = hint if hint is not None else arm.q
-        else:
-            self.goal = path[-1]
+        unsolved = hint if hint is not None else arm.q
+        self.goal = unsolved if path is None else path[-1]
         self.via = path[0].copy() if path is not None and len(path) == 2 else np.full(arm.n, np.nan)
 
     def __call__(self, obs: np.ndarray) -> np.ndarray:
