@@ -156,7 +156,8 @@ her:
 
 # Behaviour cloning, then PPO (--algo bc): joint-velocity actions; before training, a teacher
 # (rcc_gym.agents.nearest: straight in joint space to the nearest configuration inside the box,
-# and clear of the wall, whose end effector is the target, solved once per episode) runs through
+# and clear of the wall, whose end effector is the target, solved once per episode; at the wall
+# through a via configuration where the straight segment would cross it) runs through
 # the training filter on `episodes` fresh episodes; the policy's mean action is fitted to the
 # teacher's and its value to the teacher's discounted returns (rcc_gym.train.demonstrations), its
 # log_std set small, and PPO fine-tunes it. The networks do not see the joint velocities (the
