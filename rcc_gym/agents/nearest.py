@@ -152,12 +152,22 @@ class NearestSolver:
     def segment_clearance(self, a: FloatArray, b: FloatArray, data: mujoco.MjData | None = None) -> float:
         """Smallest link/obstacle distance [m] at ``segment_samples`` configurations from ``a`` to ``b`` [rad]."""
         kin = self.kinematics
+        if len(kin.pairs) == 0:
+            return np.inf
         data = mujoco.MjData(kin.model) if data is None else data
         smallest = np.inf
         for s in np.linspace(0.0, 1.0, self.segment_samples):
             kin.update(data, a + s * (b - a), jacobians=False)
             smallest = min(smallest, float(kin.distances(data).min()))
         return smallest
+
+    def distance_gradient(self, q: FloatArray, data: mujoco.MjData | None = None) -> FloatArray:
+        """``∂d/∂q = −nᵀ J_p(A)`` [m/rad] (pairs, n) of every link/obstacle distance at ``q`` [rad]."""
+        kin = self.kinematics
+        data = mujoco.MjData(kin.model) if data is None else data
+        kin.update(data, q)
+        pairs = kin.obstacle_pairs(data)
+        return -np.einsum("mi,min->mn", pairs.normal, pairs.jacobian)
 
     def _via(
         self, q0: FloatArray, goal: FloatArray, rng: np.random.Generator, data: mujoco.MjData
@@ -206,10 +216,8 @@ class NearestSolver:
             kin.update(data, q)
             return kin.ee_jacobian(data)
 
-        def gradient(q: FloatArray) -> FloatArray:  # of the pair distances [m/rad] (m, n): -n^T J_p(A)
-            kin.update(data, q)
-            pairs = kin.obstacle_pairs(data)
-            return -np.einsum("mi,min->mn", pairs.normal, pairs.jacobian)
+        def gradient(q: FloatArray) -> FloatArray:
+            return self.distance_gradient(q, data)
 
         constraints = [{"type": "eq", "fun": residual, "jac": residual_jac}]
         if obstacles:
@@ -254,7 +262,7 @@ class NearestSolver:
             cost = float(np.sum(w2 * (q - q0) ** 2))
             if cost >= best_cost:
                 continue
-            if clear_segment and self.segment_clearance(q0, q) < self.path_clearance:
+            if clear_segment and self.segment_clearance(q0, q, data) < self.path_clearance:
                 continue
             best, best_cost = q.reshape(n), cost
         return best
@@ -299,7 +307,9 @@ class NearestConfigurationOperator(Operator):
     Joint-velocity actions: that action. Hybrid actions: the proportional end-effector action
     ``clip(ee_gain·(x* − x)/ee_speed, −1, 1)`` (the last centimetres, through
     the filter's inverse kinematics) with the straight joint action (the
-    posture) as the joint part. Where no solution is found, the joints aim at
+    posture) as the joint part; the end-effector part aims at the target
+    throughout, so hybrid actions are not meant for a detour (the
+    demonstrations use joint velocities). Where no solution is found, the joints aim at
     the drawn configuration (or stay, for a target given to ``reset``).
 
     Args:
@@ -310,8 +320,8 @@ class NearestConfigurationOperator(Operator):
         solver: the :class:`NearestSolver` (default: the env's kinematics and limits, its defaults).
 
     Attributes:
-        goal: the configuration [rad] (n,) the joints head for in this episode (after :meth:`reset`).
-        via: the via configuration [rad] (n,) to pass first, NaN where there is none (or no more).
+        goal: the configuration [rad] (n,) the path ends at in this episode (after :meth:`reset`).
+        via: the via configuration [rad] (n,) the joints head for first, NaN where there is none (or no more).
     """
 
     name = "nearest"

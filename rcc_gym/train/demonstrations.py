@@ -146,7 +146,8 @@ def collect(
     and one step in ``every`` is labelled with the teacher's action from
     the state the student reached: the nearest configuration solved again
     from there, seeded with the current configuration and the one solved
-    at reset (DAgger: the states the student visits, the teacher's labels).
+    at reset (DAgger: the states the student visits, the teacher's labels;
+    straight-line labels, without the detours of :meth:`NearestSolver.path`).
     The returns are then the student's.
     """
     if env_kwargs.get("action_type") != "joint_velocity":

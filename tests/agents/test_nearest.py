@@ -90,6 +90,28 @@ def test_wall_path_keeps_clear_where_the_straight_segment_to_the_nearest_configu
     env.close()
 
 
+def test_solver_s_clearance_gradient_is_the_derivative_of_the_wall_distances() -> None:
+    import mujoco
+
+    env, solver = _episode("RCC-7R-Wall-v0", 0)
+    kin = env.unwrapped.kinematics
+    data = mujoco.MjData(kin.model)
+    rng = np.random.default_rng(1)
+    lim = env.unwrapped.limits
+
+    def distances(q: np.ndarray) -> np.ndarray:
+        kin.update(data, q, jacobians=False)
+        return kin.distances(data)
+
+    for _ in range(5):
+        q = rng.uniform(lim.q_min, lim.q_max)
+        gradient = solver.distance_gradient(q)  # the Jacobian of the solver's clearance constraints
+        h = 1e-6
+        numeric = np.stack([(distances(q + h * e) - distances(q - h * e)) / (2 * h) for e in np.eye(7)], axis=1)
+        np.testing.assert_allclose(gradient, numeric, atol=1e-5)
+    env.close()
+
+
 def test_path_is_the_nearest_configuration_without_obstacles() -> None:
     env, solver = _episode("RCC-7R-Reach-v0", 3)
     arm = env.unwrapped
@@ -109,7 +131,7 @@ def test_heading_passes_the_via_configuration_then_aims_at_the_goal() -> None:
     np.testing.assert_array_equal(heading(np.full((2, 3), 0.5), via, goal), goal)
 
 
-@pytest.mark.parametrize("seed", [1_000_017, 1_000_127])
+@pytest.mark.parametrize("seed", [1_000_017, 1_000_050])  # another nearest configuration; a via one
 def test_wall_teacher_reaches_targets_behind_the_wall_that_the_straight_path_misses(
     seed: int, monkeypatch: pytest.MonkeyPatch
 ) -> None:
