@@ -32,9 +32,9 @@ the segment clear: the nearest configuration when its segment keeps
 ``path_clearance``; else the nearest configuration among those whose
 segment does (the clearance at points along the segment as constraints);
 else a detour through one via configuration, the shortest of random
-candidates whose two segments are clear. On ``RCC-7R-Wall-v0`` about 3 % of
-the episodes need the second or the third; the teacher's success on a
-training run's 3072 demonstration episodes goes from 0.96 to 0.99 (0.99 on
+candidates whose two segments are clear. On ``RCC-7R-Wall-v0`` the
+teacher's success on a training run's 3072 demonstration episodes goes
+from 0.96 (straight segments only) to 0.99 (0.99 on
 the 100 evaluation episodes: ``python -m benchmarks.reach_ceiling --env
 RCC-7R-Wall-v0 --nearest``).
 """
@@ -362,7 +362,8 @@ class NearestConfigurationOperator(Operator):
         if self.goal is None:
             self.reset()
         arm = self.arm
-        joints = straight_action(arm.q, heading(arm.q, self.via, self.goal), arm.limits, self.gain)
+        q = arm.q
+        joints = straight_action(q, heading(q, self.via, self.goal), arm.limits, self.gain)
         if arm.action_type == "joint_velocity":
             return joints.astype(np.float32)
         ee = np.clip(self.ee_gain * (arm.target - arm.ee_position) / arm.ee_speed, -1.0, 1.0)

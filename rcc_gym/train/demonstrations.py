@@ -183,7 +183,8 @@ def collect(
         for k in range(steps):
             o[k] = obs
             if student is None:
-                a[k] = straight_action(arm.q, heading(arm.q, via, goals), arm.limits, gain)
+                q = arm.q
+                a[k] = straight_action(q, heading(q, via, goals), arm.limits, gain)
                 obs, r[k], _, _, info = venv.step(a[k])
             else:
                 if k % every == 0:
