@@ -357,6 +357,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from rcc_gym.train.callbacks import CostEvalCallback, ViolationCounter
     from rcc_gym.train.features import GoalOffset, WithoutJointVelocities
     from rcc_gym.train.lagrangian import PPOLagrangian
+    from rcc_gym.train.replay_demonstrations import (
+        SACWithDemonstrations,
+        fill_replay_buffer,
+        parse_replay_demonstrations,
+        pretrain,
+    )
 
     for name in ("timesteps", "n_envs", "eval_freq", "eval_episodes", "final_eval_episodes", "checkpoint_freq"):
         _positive(f"--{name.replace('_', '-')}", getattr(args, name))
@@ -392,6 +398,9 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     demonstrations = parse_demonstrations(block.get("demonstrations"))
     if demonstrations is not None and (vec_env != "batched" or action_type != "joint_velocity"):
         raise InvalidConfigError("demonstrations need vec_env: batched and action_type: joint_velocity")
+    replayed = parse_replay_demonstrations(block.get("replay_demonstrations"))
+    if replayed is not None and (vec_env != "dummy" or action_type != "joint_velocity"):
+        raise InvalidConfigError("replay_demonstrations need vec_env: dummy and action_type: joint_velocity")
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": action_type}
     extra = _env_kwargs_of(args)
     env_kwargs = merge_env_kwargs(env_kwargs | (block.get("env_kwargs") or {}), extra)
@@ -399,7 +408,16 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     algo_cls = {"ppo": PPO, "sac": SAC, "tqc": _tqc, "ppo_lagrangian": PPOLagrangian}[model_class(args.algo, block)]
     if algo_cls is _tqc:
         algo_cls = _tqc()
+    if replayed is not None and algo_cls in (PPO, PPOLagrangian):
+        raise InvalidConfigError(f"replay_demonstrations need an off-policy algorithm (SAC, TQC), got {args.algo}")
     algo_kwargs = to_algo_kwargs(algo_cls, block)
+    if replayed is not None and replayed["bc_weight"] > 0.0:  # the actor's Q-filtered cloning loss
+        if algo_cls is not SAC:
+            raise InvalidConfigError(
+                f"replay_demonstrations.bc_weight > 0 needs model_class: sac, got {algo_cls.__name__}"
+            )
+        algo_cls = SACWithDemonstrations
+        algo_kwargs |= {"bc_weight": replayed["bc_weight"], "bc_batch_size": replayed["bc_batch_size"]}
     if algo_kwargs.get("replay_buffer_class") is HerReplayBuffer:
         _check_her(env_kwargs, vec_env)
     normalize = parse_normalize(block)
@@ -424,12 +442,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
             "misses": len(pool.starts),
             "wall_clock_s": round(time.perf_counter() - t_pool, 2),
         }
+    repeat_kwargs: dict[str, Any] = {}
+    if action_repeat > 1:
+        repeat_kwargs = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": action_repeat}}
     if vec_env == "batched":  # one batched env (rcc_gym.envs.vector): kinematics and filter in one call
         venv = make_sb3_vec_env(args.env, n_envs, seed=args.seed, **env_kwargs, **curriculum)
     else:
-        repeat_kwargs: dict[str, Any] = {}
-        if action_repeat > 1:
-            repeat_kwargs = {"wrapper_class": ActionRepeat, "wrapper_kwargs": {"repeat": action_repeat}}
         venv = make_vec_env(args.env, n_envs=n_envs, seed=args.seed, env_kwargs=env_kwargs, **repeat_kwargs)
     if normalize is not None:
         venv = VecNormalize(venv, **normalize)
@@ -463,6 +481,16 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         model.normalized_observations = True  # plain data: a normalizer lost on load is then an error
     model.training_env_kwargs = env_kwargs
     model.set_logger(configure(str(out / "tb"), (["stdout"] if args.verbose else []) + ["tensorboard", "csv"]))
+    if replayed is not None:  # the teacher's episodes in the replay buffer, in an env of their own
+        seed = args.seed + DEMONSTRATION_SEED_OFFSET
+        teacher_venv = make_vec_env(args.env, n_envs=n_envs, seed=seed, env_kwargs=env_kwargs, **repeat_kwargs)
+        options = {key: replayed[key] for key in ("gain", "starts")}
+        teacher = fill_replay_buffer(model.replay_buffer, teacher_venv, replayed["episodes"], seed, **options)
+        teacher_venv.close()
+        demo_record = replayed | teacher.record
+        if isinstance(model, SACWithDemonstrations):
+            model.set_demonstrations(teacher)
+        demo_record["pretrain_wall_clock_s"] = round(pretrain(model, replayed["gradient_steps"]), 2)
 
     counter = ViolationCounter()
     evaluator = CostEvalCallback(

@@ -86,6 +86,7 @@ OWN_KEYS = (
     "model_class",
     "action_type",
     "demonstrations",
+    "replay_demonstrations",
     "goal_offset",
 )
 """Keys of a block that are not passed to the algorithm's constructor."""
