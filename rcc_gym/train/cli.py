@@ -417,7 +417,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
                 f"replay_demonstrations.bc_weight > 0 needs model_class: sac, got {algo_cls.__name__}"
             )
         algo_cls = SACWithDemonstrations
-        algo_kwargs |= {"bc_weight": replayed["bc_weight"], "bc_batch_size": replayed["bc_batch_size"]}
+        algo_kwargs |= {key: replayed[key] for key in ("bc_weight", "bc_batch_size", "q_filter")}
     if algo_kwargs.get("replay_buffer_class") is HerReplayBuffer:
         _check_her(env_kwargs, vec_env)
     normalize = parse_normalize(block)

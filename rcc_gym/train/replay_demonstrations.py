@@ -43,11 +43,12 @@ DEFAULTS: dict[str, Any] = {
     "gradient_steps": 0,
     "bc_weight": 0.0,
     "bc_batch_size": 256,
+    "q_filter": True,
 }
 """The key's entries and their defaults: teacher episodes (rounded up to whole rounds of the
 ``n_envs`` envs), the teacher's joint gain [1/s], the solver's random starts, the learner's
 updates on the demonstrations alone before it acts, and the weight and minibatch of the actor's
-Q-filtered cloning loss (SAC only; 0: none)."""
+cloning loss (SAC only; 0: none) and whether the Q filter gates it."""
 
 
 @dataclass(frozen=True)
@@ -87,6 +88,8 @@ def parse_replay_demonstrations(value: Any) -> dict[str, Any] | None:
     gain = out["gain"]
     if isinstance(gain, bool) or not isinstance(gain, int | float) or not gain > 0.0:
         raise InvalidConfigError(f"replay_demonstrations.gain must be a number > 0 [1/s], got {gain!r}")
+    if not isinstance(out["q_filter"], bool):
+        raise InvalidConfigError(f"replay_demonstrations.q_filter must be true or false, got {out['q_filter']!r}")
     weight = out["bc_weight"]
     if isinstance(weight, bool) or not isinstance(weight, int | float) or not weight >= 0.0:
         raise InvalidConfigError(f"replay_demonstrations.bc_weight must be a number >= 0, got {weight!r}")
@@ -187,14 +190,17 @@ def pretrain(model: Any, gradient_steps: int) -> float:
 
 
 def q_filtered_cloning_loss(
-    critic: Any, obs: Any, own: torch.Tensor, teacher: torch.Tensor
+    critic: Any, obs: Any, own: torch.Tensor, teacher: torch.Tensor, q_filter: bool = True
 ) -> tuple[torch.Tensor, float]:
     r"""``mean(𝟙[Q(s, a_T) > Q(s, π(s))] · ‖π(s) − a_T‖²)`` over a minibatch, and the fraction the filter kept.
 
     ``critic(obs, actions)`` returns a tuple of (B, 1) value tensors (SB3's
     ``ContinuousCritic``); ``Q`` is their minimum. ``own`` (B, a) carries
-    the actor's gradient; the filter itself does not.
+    the actor's gradient; the filter itself does not. Without the filter
+    (``q_filter=False``) every sample counts: plain behaviour cloning.
     """
+    if not q_filter:
+        return torch.mean(torch.sum((own - teacher) ** 2, dim=1)), 1.0
     with torch.no_grad():
         q_teacher = torch.min(torch.cat(critic(obs, teacher), dim=1), dim=1).values
         q_own = torch.min(torch.cat(critic(obs, own), dim=1), dim=1).values
@@ -217,12 +223,15 @@ class SACWithDemonstrations(SAC):
     Args:
         bc_weight: the loss's weight, >= 0 (the actor's SAC loss is in units of the critic's values).
         bc_batch_size: the cloning minibatch.
+        q_filter: gate the loss by the critic (else every sample is cloned).
         *args, **kwargs: SAC's.
     """
 
-    def __init__(self, *args: Any, bc_weight: float = 1.0, bc_batch_size: int = 256, **kwargs: Any) -> None:
+    def __init__(
+        self, *args: Any, bc_weight: float = 1.0, bc_batch_size: int = 256, q_filter: bool = True, **kwargs: Any
+    ) -> None:
         super().__init__(*args, **kwargs)
-        self.bc_weight, self.bc_batch_size = float(bc_weight), int(bc_batch_size)
+        self.bc_weight, self.bc_batch_size, self.q_filter = float(bc_weight), int(bc_batch_size), bool(q_filter)
         self.demonstrations: TeacherDecisions | None = None
         self._bc_rng = np.random.default_rng(kwargs.get("seed"))
 
@@ -245,7 +254,7 @@ class SACWithDemonstrations(SAC):
             obs = self._demo_tensors(demos.observations, idx)
             teacher = torch.as_tensor(demos.actions[idx], device=self.device)
             own = self.actor(obs, deterministic=True)
-            imitation, kept_fraction = q_filtered_cloning_loss(self.critic, obs, own, teacher)
+            imitation, kept_fraction = q_filtered_cloning_loss(self.critic, obs, own, teacher, self.q_filter)
             loss = self.bc_weight * imitation
             self.actor.optimizer.zero_grad()
             loss.backward()

@@ -138,6 +138,8 @@ def test_the_key_is_parsed_with_defaults_and_checked() -> None:
         ({"episodes": 0}, "replay_demonstrations.episodes must be an integer >= 1, got 0"),
         ({"gradient_steps": -1}, "replay_demonstrations.gradient_steps must be an integer >= 0"),
         ({"gain": 0}, r"replay_demonstrations.gain must be a number > 0 \[1/s\]"),
+        ({"q_filter": 1}, "replay_demonstrations.q_filter must be true or false, got 1"),
+        ({"bc_weight": -1.0}, "replay_demonstrations.bc_weight must be a number >= 0"),
         ([1], "replay_demonstrations must be a mapping"),
     ]:
         with pytest.raises(InvalidConfigError, match=match):
@@ -230,3 +232,36 @@ def test_the_model_saves_without_the_demonstrations_and_loads_as_sac(tmp_path: P
     model.save(tmp_path / "model")
     loaded = SAC.load(tmp_path / "model.zip", env=model.env, device="cpu")
     assert loaded.bc_weight == 1.0 and not hasattr(loaded, "demonstrations")
+
+
+def test_without_the_filter_every_sample_is_cloned() -> None:
+    import torch
+
+    own = torch.tensor([[0.0, 0.0], [0.5, 0.5]])
+    teacher = torch.tensor([[1.0, 0.0], [0.5, -0.5]])
+
+    def critic(obs: Any, actions: torch.Tensor) -> tuple[torch.Tensor]:
+        return (-torch.sum((actions - own) ** 2, dim=1, keepdim=True),)  # prefers the actor's own actions
+
+    assert q_filtered_cloning_loss(critic, None, own, teacher)[1] == 0.0
+    loss, kept = q_filtered_cloning_loss(critic, None, own, teacher, q_filter=False)
+    assert kept == 1.0 and loss.item() == pytest.approx(1.0)
+
+
+def test_goal_offset_can_leave_the_joint_velocities_out() -> None:
+    import gymnasium as gym
+    import torch
+
+    from rcc_gym.train.features import GoalOffset
+
+    space = gym.make(ENV, observation_type="goal").observation_space  # observation [q, v] (6,), goals (2,)
+    obs = {
+        "observation": torch.arange(6.0)[None],
+        "achieved_goal": torch.tensor([[10.0, 20.0]]),
+        "desired_goal": torch.tensor([[11.0, 25.0]]),
+    }
+    assert GoalOffset(space)(obs).tolist() == [[0, 1, 2, 3, 4, 5, 10, 20, 11, 25, 1, 5]]
+    without = GoalOffset(space, joint_velocities=False)
+    assert without.features_dim == 9 and without(obs).tolist() == [[0, 1, 2, 10, 20, 11, 25, 1, 5]]
+    with pytest.raises(InvalidConfigError, match="joint_velocities must be true or false"):
+        GoalOffset(space, joint_velocities=0)
