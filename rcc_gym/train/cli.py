@@ -399,8 +399,8 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if demonstrations is not None and (vec_env != "batched" or action_type != "joint_velocity"):
         raise InvalidConfigError("demonstrations need vec_env: batched and action_type: joint_velocity")
     replayed = parse_replay_demonstrations(block.get("replay_demonstrations"))
-    if replayed is not None and (vec_env != "dummy" or action_type != "joint_velocity"):
-        raise InvalidConfigError("replay_demonstrations need vec_env: dummy and action_type: joint_velocity")
+    if replayed is not None and (vec_env != "dummy" or action_type not in ("joint_velocity", "hybrid")):
+        raise InvalidConfigError("replay_demonstrations need vec_env: dummy and action_type: joint_velocity or hybrid")
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": action_type}
     extra = _env_kwargs_of(args)
     env_kwargs = merge_env_kwargs(env_kwargs | (block.get("env_kwargs") or {}), extra)

@@ -51,6 +51,10 @@ updates on the demonstrations alone before it acts, and the weight and minibatch
 cloning loss (SAC only; 0: none) and whether the Q filter gates it."""
 
 
+TEACHER_ACTIONS = ("joint_velocity", "hybrid")
+"""The action types the teacher acts in (:class:`~rcc_gym.agents.nearest.NearestConfigurationOperator`)."""
+
+
 @dataclass(frozen=True)
 class TeacherDecisions:
     """The teacher's decisions as the learner would have seen and made them.
@@ -109,7 +113,7 @@ def fill_replay_buffer(
     Args:
         replay_buffer: an SB3 replay buffer for ``venv``'s spaces and number of envs (``HerReplayBuffer``
             included: whole episodes, so its relabelling sees each one end).
-        venv: an SB3 ``VecEnv`` of single rcc_gym envs with joint-velocity actions (the training env's
+        venv: an SB3 ``VecEnv`` of single rcc_gym envs with :data:`TEACHER_ACTIONS` (the training env's
             construction; its own instance, so the training episodes' seeds are untouched).
         episodes: at least this many teacher episodes, in whole rounds of ``venv.num_envs``.
         seed: ``venv`` is seeded with it (env ``i``: ``seed + i``), the teachers' solvers with ``seed + i``.
@@ -127,9 +131,9 @@ def fill_replay_buffer(
     teachers = []
     for i, env in enumerate(envs):
         arm = env.unwrapped
-        if arm.action_type != "joint_velocity":
+        if arm.action_type not in TEACHER_ACTIONS:
             raise InvalidConfigError(
-                f"replay_demonstrations need action_type='joint_velocity' (the teacher's), got {arm.action_type!r}"
+                f"replay_demonstrations need an action_type of {TEACHER_ACTIONS} (the teacher's), got {arm.action_type!r}"
             )
         solver = NearestSolver(arm.kinematics, arm.limits, starts=starts)
         teachers.append(NearestConfigurationOperator(env, seed=seed + i, gain=gain, solver=solver))

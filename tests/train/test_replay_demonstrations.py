@@ -115,7 +115,7 @@ def test_end_effector_actions_are_refused_before_anything_is_written(
     argv = ["--algo", "her", "--env", ENV, "--timesteps", "64", "--out", str(tmp_path / "run"), "--no-progress-bar"]
     with pytest.raises(SystemExit):
         main([*argv, "--action-type", "operational", "--hyperparams", "replay_demonstrations=true"])
-    message = "replay_demonstrations need vec_env: dummy and action_type: joint_velocity"
+    message = "replay_demonstrations need vec_env: dummy and action_type: joint_velocity or hybrid"
     assert message in capsys.readouterr().err
     assert not (tmp_path / "run").exists()
 
@@ -149,7 +149,7 @@ def test_the_key_is_parsed_with_defaults_and_checked() -> None:
 def test_the_teacher_needs_its_own_action_type_and_a_matching_buffer() -> None:
     model = _model()
     operational = make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=GOAL | {"action_type": "operational"}, **HELD)
-    with pytest.raises(InvalidConfigError, match="action_type='joint_velocity'"):
+    with pytest.raises(InvalidConfigError, match=r"an action_type of \('joint_velocity', 'hybrid'\)"):
         fill_replay_buffer(model.replay_buffer, operational, episodes=1, seed=0)
     three = make_vec_env(ENV, n_envs=3, seed=0, env_kwargs=GOAL, **HELD)
     with pytest.raises(InvalidConfigError, match="venv has 3 envs, the replay buffer 2"):
