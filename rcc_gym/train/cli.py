@@ -343,7 +343,12 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     broke each limit over all training, by kind), ``violating_steps_train``,
     ``violations_eval`` (the same over the final evaluation), ``final_eval``
     (its full result), ``hyperparams``, ``versions``; ``--algo ppo_lagrangian``:
-    ``lagrange_multiplier`` (λ at the end).
+    ``lagrange_multiplier`` (λ at the end); ``demonstrations``: a ``bc`` block's
+    collection and cloning, or a ``replay_demonstrations`` key's entries with
+    the teacher's ``episodes`` (run; ``episodes_requested``), ``decisions``
+    (all envs, not in ``timesteps``), ``success_rate``,
+    ``violating_control_steps``, ``wall_clock_s`` and ``pretrain_wall_clock_s``
+    (neither in ``wall_clock_s``); ``null`` without either.
     """
     import torch
     from stable_baselines3 import PPO, SAC, HerReplayBuffer
@@ -358,6 +363,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     from rcc_gym.train.features import GoalOffset, WithoutJointVelocities
     from rcc_gym.train.lagrangian import PPOLagrangian
     from rcc_gym.train.replay_demonstrations import (
+        TEACHER_ACTIONS,
         SACWithDemonstrations,
         fill_replay_buffer,
         parse_replay_demonstrations,
@@ -399,8 +405,10 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
     if demonstrations is not None and (vec_env != "batched" or action_type != "joint_velocity"):
         raise InvalidConfigError("demonstrations need vec_env: batched and action_type: joint_velocity")
     replayed = parse_replay_demonstrations(block.get("replay_demonstrations"))
-    if replayed is not None and (vec_env != "dummy" or action_type not in ("joint_velocity", "hybrid")):
+    if replayed is not None and (vec_env != "dummy" or action_type not in TEACHER_ACTIONS):
         raise InvalidConfigError("replay_demonstrations need vec_env: dummy and action_type: joint_velocity or hybrid")
+    if replayed is not None and replayed["bc_weight"] > 0.0 and block.get("normalize"):
+        raise InvalidConfigError("replay_demonstrations.bc_weight > 0 clones raw observations: drop normalize")
     env_kwargs: dict[str, Any] = {"safety_filter": args.safety_filter, "action_type": action_type}
     extra = _env_kwargs_of(args)
     env_kwargs = merge_env_kwargs(env_kwargs | (block.get("env_kwargs") or {}), extra)
@@ -487,7 +495,7 @@ def train(args: argparse.Namespace) -> dict[str, Any]:
         options = {key: replayed[key] for key in ("gain", "starts")}
         teacher = fill_replay_buffer(model.replay_buffer, teacher_venv, replayed["episodes"], seed, **options)
         teacher_venv.close()
-        demo_record = replayed | teacher.record
+        demo_record = replayed | {"episodes_requested": replayed["episodes"]} | teacher.record
         if isinstance(model, SACWithDemonstrations):
             model.set_demonstrations(teacher)
         demo_record["pretrain_wall_clock_s"] = round(pretrain(model, replayed["gradient_steps"]), 2)

@@ -21,7 +21,7 @@ from rcc_gym.errors import InvalidConfigError
 
 
 class GoalOffset(BaseFeaturesExtractor):
-    """``[observation, achieved_goal, desired_goal, desired_goal − achieved_goal]``, flattened, (2n + 3m,).
+    """``[observation, achieved_goal, desired_goal, desired_goal − achieved_goal]``, flattened: (2n + 3m,) or (n + 3m,).
 
     Args:
         observation_space: a goal env's ``Dict`` observation space (``observation`` ``[q, v]`` (2n,),
@@ -36,6 +36,8 @@ class GoalOffset(BaseFeaturesExtractor):
         if not isinstance(joint_velocities, bool):
             raise InvalidConfigError(f"joint_velocities must be true or false, got {joint_velocities!r}")
         sizes = [int(np.prod(observation_space[key].shape)) for key in keys]
+        if not joint_velocities and sizes[0] % 2:
+            raise InvalidConfigError(f"joint_velocities=False needs an observation [q, v] of even size, got {sizes[0]}")
         kept = sizes[0] if joint_velocities else sizes[0] // 2
         super().__init__(observation_space, kept + 3 * sizes[1])
         self.kept = kept

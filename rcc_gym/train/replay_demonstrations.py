@@ -26,6 +26,7 @@ past the run's seed, apart from the training and evaluation episodes.
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass
 from typing import Any
 
@@ -46,7 +47,7 @@ DEFAULTS: dict[str, Any] = {
     "q_filter": True,
 }
 """The key's entries and their defaults: teacher episodes (rounded up to whole rounds of the
-``n_envs`` envs), the teacher's joint gain [1/s], the solver's random starts, the learner's
+``n_envs`` envs, :func:`fill_replay_buffer`), the teacher's joint gain [1/s], the solver's random starts, the learner's
 updates on the demonstrations alone before it acts, and the weight and minibatch of the actor's
 cloning loss (SAC only; 0: none) and whether the Q filter gates it."""
 
@@ -115,7 +116,9 @@ def fill_replay_buffer(
             included: whole episodes, so its relabelling sees each one end).
         venv: an SB3 ``VecEnv`` of single rcc_gym envs with :data:`TEACHER_ACTIONS` (the training env's
             construction; its own instance, so the training episodes' seeds are untouched).
-        episodes: at least this many teacher episodes, in whole rounds of ``venv.num_envs``.
+        episodes: teacher episodes: every env runs ``ceil(episodes / num_envs)`` or more (episodes that
+            end together: exactly that many); an env's episode still open when the last env finishes
+            is stored and ended there (``HerReplayBuffer.truncate_last_trajectory``).
         seed: ``venv`` is seeded with it (env ``i``: ``seed + i``), the teachers' solvers with ``seed + i``.
         gain, starts: the teacher's joint gain [1/s] and its solver's random starts.
 
@@ -133,7 +136,7 @@ def fill_replay_buffer(
         arm = env.unwrapped
         if arm.action_type not in TEACHER_ACTIONS:
             raise InvalidConfigError(
-                f"replay_demonstrations need an action_type of {TEACHER_ACTIONS} (the teacher's), got {arm.action_type!r}"
+                f"replay_demonstrations need an action_type of {TEACHER_ACTIONS}, got {arm.action_type!r}"
             )
         solver = NearestSolver(arm.kinematics, arm.limits, starts=starts)
         teachers.append(NearestConfigurationOperator(env, seed=seed + i, gain=gain, solver=solver))
@@ -142,11 +145,13 @@ def fill_replay_buffer(
     for teacher in teachers:
         teacher.reset()
     rounds = -(-episodes // venv.num_envs)
+    finished = np.zeros(venv.num_envs, dtype=int)
+    open_steps = np.zeros(venv.num_envs, dtype=int)  # decisions of each env's current episode
     successes: list[bool] = []
     seen: list[Any] = []
     taken: list[np.ndarray] = []
     decisions = violating = 0
-    while len(successes) < rounds * venv.num_envs:
+    while np.any(finished < rounds):
         actions = np.stack([teacher(None) for teacher in teachers])
         new_obs, rewards, dones, infos = venv.step(actions)
         next_obs = (
@@ -160,13 +165,24 @@ def fill_replay_buffer(
             else:
                 next_obs[i] = last
             successes.append(bool(infos[i]["is_success"]))
+            finished[i] += 1
             teachers[i].reset()
         replay_buffer.add(obs, next_obs, actions, rewards, dones, infos)
         seen.append(obs)
         taken.append(actions.astype(np.float32))
         decisions += venv.num_envs
         violating += sum(int(info.get("violating_control_steps", info.get("cost", 0.0) > 0.0)) for info in infos)
+        open_steps = np.where(dones, 0, open_steps + 1)
         obs = new_obs
+    if np.any(open_steps > 0) and hasattr(replay_buffer, "truncate_last_trajectory"):
+        with warnings.catch_warnings():  # SB3 warns that it truncates: meant here
+            warnings.simplefilter("ignore", UserWarning)
+            replay_buffer.truncate_last_trajectory()  # HER: an open episode ends here, apart from the learner's
+    if replay_buffer.full:
+        raise InvalidConfigError(
+            f"buffer_size: the teacher's {decisions} decisions fill the replay buffer "
+            f"({replay_buffer.buffer_size} per env); give a larger buffer_size or fewer episodes"
+        )
     if isinstance(obs, dict):
         observations: dict[str, np.ndarray] | np.ndarray = {k: np.concatenate([o[k] for o in seen]) for k in obs}
     else:
@@ -215,17 +231,19 @@ def q_filtered_cloning_loss(
 class SACWithDemonstrations(SAC):
     r"""SAC whose actor also imitates the teacher where its critic prefers the teacher's action.
 
-    After SAC's own updates, each :meth:`train` call takes as many steps of
-    the actor on the cloning loss
+    Each of SAC's actor updates is taken on SAC's actor loss plus
     ``bc_weight · mean over a minibatch of 𝟙[Q(s, a_T) > Q(s, π(s))] · ‖π(s) − a_T‖²``
     (``π(s)`` the actor's deterministic action, ``a_T`` the teacher's, ``Q``
-    the smaller of the two critics): the "Q filter" of Nair et al. (2018),
-    which stops the imitation where the learner has found better. The
+    the smaller of the two critics, the minibatch of ``bc_batch_size`` of
+    the teacher's decisions drawn afresh each update): Nair et al.'s (2018)
+    sum of the two losses, with their "Q filter", which stops the imitation
+    where the learner has found better. The critics' updates are SAC's. The
     teacher's decisions are set with :meth:`set_demonstrations` (not saved
     with the model); without them this is SAC.
 
     Args:
-        bc_weight: the loss's weight, >= 0 (the actor's SAC loss is in units of the critic's values).
+        bc_weight: the cloning loss's weight, >= 0, against SAC's actor loss (in units of the critic's
+            values: with the sparse reward and γ = 0.95, between −20 and 0).
         bc_batch_size: the cloning minibatch.
         q_filter: gate the loss by the critic (else every sample is cloned).
         *args, **kwargs: SAC's.
@@ -237,36 +255,50 @@ class SACWithDemonstrations(SAC):
         super().__init__(*args, **kwargs)
         self.bc_weight, self.bc_batch_size, self.q_filter = float(bc_weight), int(bc_batch_size), bool(q_filter)
         self.demonstrations: TeacherDecisions | None = None
-        self._bc_rng = np.random.default_rng(kwargs.get("seed"))
+        self._bc_rng = np.random.default_rng(self.seed)
+        self._bc_log: list[tuple[float, float]] = []
+
+    def _setup_model(self) -> None:
+        super()._setup_model()
+        # SB3's SAC backpropagates its actor loss, then steps the actor's optimizer: that step first adds
+        # the cloning loss's gradient to the same .grad, so it is one step on the sum of the two losses.
+        optimizer = self.actor.optimizer
+        sac_step = optimizer.step
+
+        def step(closure: Any = None) -> Any:
+            self._add_cloning_gradient()
+            return sac_step(closure)
+
+        optimizer.step = step
 
     def set_demonstrations(self, demonstrations: TeacherDecisions) -> None:
         """The teacher's decisions that the cloning loss draws its minibatches from."""
         self.demonstrations = demonstrations
 
     def _excluded_save_params(self) -> list[str]:
-        return [*super()._excluded_save_params(), "demonstrations", "_bc_rng"]
+        return [*super()._excluded_save_params(), "demonstrations", "_bc_rng", "_bc_log"]
 
-    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
-        super().train(gradient_steps, batch_size)
+    def _add_cloning_gradient(self) -> None:
+        """Backpropagate ``bc_weight`` · the Q-filtered cloning loss of one minibatch into the actor's ``.grad``."""
         demos = self.demonstrations
         if demos is None or self.bc_weight == 0.0:
             return
         size = demos.actions.shape[0]
-        losses, kept = [], []
-        for _ in range(gradient_steps):
-            idx = self._bc_rng.integers(0, size, min(self.bc_batch_size, size))
-            obs = self._demo_tensors(demos.observations, idx)
-            teacher = torch.as_tensor(demos.actions[idx], device=self.device)
-            own = self.actor(obs, deterministic=True)
-            imitation, kept_fraction = q_filtered_cloning_loss(self.critic, obs, own, teacher, self.q_filter)
-            loss = self.bc_weight * imitation
-            self.actor.optimizer.zero_grad()
-            loss.backward()
-            self.actor.optimizer.step()
-            losses.append(loss.item())
-            kept.append(kept_fraction)
-        self.logger.record("train/bc_loss", float(np.mean(losses)))
-        self.logger.record("train/bc_q_filter_kept", float(np.mean(kept)))
+        idx = self._bc_rng.integers(0, size, min(self.bc_batch_size, size))
+        obs = self._demo_tensors(demos.observations, idx)
+        teacher = torch.as_tensor(demos.actions[idx], device=self.device)
+        own = self.actor(obs, deterministic=True)
+        imitation, kept = q_filtered_cloning_loss(self.critic, obs, own, teacher, self.q_filter)
+        (self.bc_weight * imitation).backward()
+        self._bc_log.append((float(imitation.item()), kept))
+
+    def train(self, gradient_steps: int, batch_size: int = 64) -> None:
+        self._bc_log = []
+        super().train(gradient_steps, batch_size)
+        if self._bc_log:
+            losses, kept = np.mean(self._bc_log, axis=0)
+            self.logger.record("train/bc_loss", float(losses))  # unweighted
+            self.logger.record("train/bc_q_filter_kept", float(kept))
 
     def _demo_tensors(self, observations: dict[str, np.ndarray] | np.ndarray, idx: np.ndarray) -> Any:
         if isinstance(observations, dict):

@@ -265,3 +265,98 @@ def test_goal_offset_can_leave_the_joint_velocities_out() -> None:
     assert without.features_dim == 9 and without(obs).tolist() == [[0, 1, 2, 10, 20, 11, 25, 1, 5]]
     with pytest.raises(InvalidConfigError, match="joint_velocities must be true or false"):
         GoalOffset(space, joint_velocities=0)
+
+
+def test_the_cloning_gradient_joins_sacs_own_actor_step() -> None:
+    """One update of three twins: the critics' update is SAC's in all three; the actor's is SAC's plus the cloning.
+
+    Where the cloning loss keeps nothing (the teacher's actions are the actor's own), the actor's update
+    is exactly SAC's: no second optimizer step (whose momentum alone would move the actor).
+    """
+    import torch
+
+    plain, teacher = _sacfd(bc_weight=0.0)
+    cloned, _ = _sacfd(bc_weight=5.0)
+    nothing, _ = _sacfd(bc_weight=5.0)
+    with torch.no_grad():
+        obs = {k: torch.as_tensor(v) for k, v in teacher.observations.items()}
+        own = nothing.actor(obs, deterministic=True).numpy()
+    nothing.set_demonstrations(TeacherDecisions(teacher.observations, own, teacher.record))
+    for model in (plain, cloned, nothing):
+        np.random.seed(0)  # noqa: NPY002  # HER's sampling draws from NumPy's global generator
+        torch.manual_seed(0)  # SAC's action noise
+        model.train(gradient_steps=1, batch_size=32)
+
+    def same(a: Any, b: Any) -> bool:
+        return all(torch.equal(x, y) for x, y in zip(a.parameters(), b.parameters(), strict=True))
+
+    assert same(plain.critic, cloned.critic) and same(plain.critic, nothing.critic)
+    assert same(plain.actor, nothing.actor)
+    assert not same(plain.actor, cloned.actor)
+    assert nothing.logger.name_to_value["train/bc_q_filter_kept"] == 0.0
+    assert cloned.logger.name_to_value["train/bc_loss"] > 0.0
+
+
+def test_an_episode_left_open_is_ended_in_the_buffer() -> None:
+    """Envs whose episodes differ in length: the one still inside its second episode has it ended there."""
+    import gymnasium as gym
+    from stable_baselines3.common.monitor import Monitor
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    def make(control_steps: int) -> Any:
+        return lambda: Monitor(ActionRepeat(gym.make(ENV, max_episode_steps=control_steps, **GOAL), repeat=4))
+
+    model = _model()
+    venv = DummyVecEnv([make(300), make(200)])  # 75 and 50 decisions
+    record = fill_replay_buffer(model.replay_buffer, venv, episodes=2, seed=5).record
+    buf = model.replay_buffer
+    assert record["episodes"] == 2 and record["decisions"] == 150 and buf.pos == 75
+    np.testing.assert_array_equal(buf.ep_length[:75, 0], 75)
+    np.testing.assert_array_equal(buf.ep_length[:50, 1], 50)
+    np.testing.assert_array_equal(buf.ep_length[50:75, 1], 25)  # ended where the teacher stopped
+    np.testing.assert_array_equal(buf._current_ep_start, buf.pos)  # the learner's episodes start afresh
+
+
+def test_a_buffer_too_small_for_the_teacher_is_an_error() -> None:
+    model = _model()
+    model.replay_buffer = type(model.replay_buffer)(
+        100, model.observation_space, model.action_space, env=model.env, n_envs=2, n_sampled_goal=4
+    )
+    teacher_venv = make_vec_env(ENV, n_envs=2, seed=5, env_kwargs=GOAL, **HELD)
+    with pytest.raises(InvalidConfigError, match="buffer_size: the teacher's 150 decisions fill the replay buffer"):
+        fill_replay_buffer(model.replay_buffer, teacher_venv, episodes=2, seed=5)
+
+
+def test_hybrid_actions_take_the_teachers_hybrid_decisions() -> None:
+    hybrid = GOAL | {"action_type": "hybrid"}
+    venv = make_vec_env(ENV, n_envs=2, seed=0, env_kwargs=hybrid, **HELD)
+    model = SAC("MultiInputPolicy", venv, replay_buffer_class=HerReplayBuffer, buffer_size=1000, seed=0, device="cpu")
+    teacher = fill_replay_buffer(
+        model.replay_buffer, make_vec_env(ENV, n_envs=2, seed=5, env_kwargs=hybrid, **HELD), 2, 5
+    )
+    assert teacher.actions.shape == (150, 2 + 3)  # the end-effector part, then the joints'
+    assert teacher.record["violating_control_steps"] == 0
+
+
+def test_the_model_round_trips_with_its_cloning_settings(tmp_path: Path) -> None:
+    model, _ = _sacfd(bc_weight=2.0)
+    model.q_filter = False
+    model.save(tmp_path / "model")
+    loaded = SACWithDemonstrations.load(tmp_path / "model.zip", env=model.env, device="cpu")
+    assert (loaded.bc_weight, loaded.bc_batch_size, loaded.q_filter, loaded.demonstrations) == (2.0, 64, False, None)
+
+
+def test_the_trainer_builds_the_cloning_learner(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    hyper = ["learning_starts=80", "batch_size=32", "buffer_size=3000", "policy_kwargs=dict(net_arch=[16, 16])"]
+    clone = "replay_demonstrations={episodes: 2, bc_weight: 0.5, q_filter: false}"
+    argv = ["--algo", "her", "--env", ENV, "--timesteps", "160", "--seed", "0", "--n-envs", "2", "--out", str(tmp_path)]
+    argv += ["--eval-freq", "160", "--eval-episodes", "1", "--final-eval-episodes", "1", "--no-progress-bar"]
+    assert main([*argv, "--hyperparams", *hyper, clone]) == 0
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["demonstrations"]["bc_weight"] == 0.5 and metrics["demonstrations"]["q_filter"] is False
+    progress = (tmp_path / "tb" / "progress.csv").read_text().splitlines()
+    assert "train/bc_loss" in progress[0].split(",")
+    with pytest.raises(SystemExit):
+        main(["--algo", "her", "--env", ENV, "--out", str(tmp_path / "tqc"), "--hyperparams", "model_class=tqc", clone])
+    assert "replay_demonstrations.bc_weight > 0 needs model_class: sac, got TQC" in capsys.readouterr().err
+    assert not (tmp_path / "tqc").exists()
