@@ -114,9 +114,9 @@ ppo_lagrangian:
 # on the 3R (the policy picks the joint path: no posture trap), end-effector velocities on the
 # 7-joint arms (measured: 0.73 against 0.10 at 100 k decisions on the 7R, where the policy would
 # have to learn the arm's inverse kinematics to 2 cm). What each choice does: docs/rl.md, "HER".
-# The teacher's episodes in the replay buffer (replay_demonstrations: {episodes: 400}, joint-velocity
-# or hybrid actions; rcc_gym/train/replay_demonstrations.py) took the 7R's joint-velocity run from
-# 0.10 to 0.35 and its hybrid run from 0.30 to 0.66, below these end-effector actions' 0.73: not in the recipe.
+# The teacher's episodes in the replay buffer (replay_demonstrations, joint-velocity or hybrid actions;
+# rcc_gym/train/replay_demonstrations.py) took the 7R's joint-velocity run from 0.10 to 0.35 (200
+# episodes) and its hybrid run from 0.30 to 0.66 (400), below these end-effector actions' 0.73: not in the recipe.
 her:
   RCC-3R-Reach-v0: &her
     model_class: sac

@@ -1,18 +1,18 @@
 args:
   algo: her
-  env: RCC-7R-Reach-v0
+  env: RCC-7R-Wall-v0
   safety_filter: rcc
-  action_type: joint_velocity
+  action_type: hybrid
   timesteps: null
   seed: 0
-  out: runs/herdemo/7R-jv-d1
+  out: runs/herdemo/wall-hy-h1
   n_envs: null
   eval_freq: 10000
   eval_episodes: 20
   final_eval_episodes: 100
   checkpoint_freq: null
   hyperparams:
-  - 'replay_demonstrations={episodes: 400, bc_weight: 1.0, q_filter: false}'
+  - 'replay_demonstrations={episodes: 400}'
   env_kwargs: {}
   hyperparams_file: null
   device: auto
@@ -46,9 +46,5 @@ hyperparams:
   env_kwargs:
     observation_type: goal
     reward_type: sparse
-    filter_kwargs:
-      displaced: damped_centre
   replay_demonstrations:
     episodes: 400
-    bc_weight: 1.0
-    q_filter: false

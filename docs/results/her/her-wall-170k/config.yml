@@ -1,18 +1,17 @@
 args:
   algo: her
-  env: RCC-7R-Reach-v0
+  env: RCC-7R-Wall-v0
   safety_filter: rcc
-  action_type: joint_velocity
-  timesteps: null
+  action_type: operational
+  timesteps: 170000
   seed: 0
-  out: runs/herdemo/7R-jv-c1
+  out: runs/her/her-wall-170k
   n_envs: null
   eval_freq: 10000
   eval_episodes: 20
   final_eval_episodes: 100
   checkpoint_freq: null
-  hyperparams:
-  - 'replay_demonstrations={episodes: 200, bc_weight: 1.0}'
+  hyperparams: []
   env_kwargs: {}
   hyperparams_file: null
   device: auto
@@ -46,8 +45,3 @@ hyperparams:
   env_kwargs:
     observation_type: goal
     reward_type: sparse
-    filter_kwargs:
-      displaced: damped_centre
-  replay_demonstrations:
-    episodes: 200
-    bc_weight: 1.0
