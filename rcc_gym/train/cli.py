@@ -27,7 +27,9 @@ Example::
         --timesteps 50000 --seed 0 --out runs/train/sac-3r-none-s0
 
 ``--algo her`` trains SAC or TQC with SB3's ``HerReplayBuffer`` on the goal-conditioned
-observation (``observation_type="goal"``, :mod:`rcc_gym.envs.goal`). ``--algo bc``
+observation (``observation_type="goal"``, :mod:`rcc_gym.envs.goal`); its block's
+``replay_demonstrations`` key puts a teacher's episodes in the replay buffer first
+(:mod:`rcc_gym.train.replay_demonstrations`). ``--algo bc``
 trains PPO from a policy cloned from a teacher's demonstrations through the
 same filter (the block's ``demonstrations`` key, :mod:`rcc_gym.train.demonstrations`)::
 
