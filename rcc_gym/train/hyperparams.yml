@@ -117,7 +117,8 @@ ppo_lagrangian:
 # The teacher's episodes in the replay buffer (replay_demonstrations, joint-velocity or hybrid actions;
 # rcc_gym/train/replay_demonstrations.py) took the 7R's joint-velocity run from 0.10 to 0.35 (200
 # episodes) and its hybrid run from 0.30 to 0.66 (400), below these end-effector actions' 0.73; at the wall,
-# hybrid actions with 400 episodes: 0.75 against these actions' 0.70, short of 0.80. Not in the recipe.
+# hybrid actions with 400 episodes: 0.75 against these actions' 0.70 (within one s.e.), short of 0.80.
+# Not in the recipe.
 her:
   RCC-3R-Reach-v0: &her
     model_class: sac

@@ -297,7 +297,8 @@ class SACWithDemonstrations(SAC):
         super().train(gradient_steps, batch_size)
         if self._bc_log:
             losses, kept = np.mean(self._bc_log, axis=0)
-            self.logger.record("train/bc_loss", float(losses))  # unweighted
+            # means over this call's updates (unweighted loss); a log line shows the last call's, as SAC's own
+            self.logger.record("train/bc_loss", float(losses))
             self.logger.record("train/bc_q_filter_kept", float(kept))
 
     def _demo_tensors(self, observations: dict[str, np.ndarray] | np.ndarray, idx: np.ndarray) -> Any:
