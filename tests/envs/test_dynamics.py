@@ -255,8 +255,10 @@ def test_baselines_that_read_the_measured_arm_are_refused_on_a_servo_arm() -> No
 def test_a_model_with_forces_the_servo_does_not_compensate_is_refused(tmp_path) -> None:
     from rcc_gym.robots.specs import ARM_3R
 
-    text = open(ARM_3R.model_path).read().replace(
-        "</mujoco>", '<actuator><position joint="joint1" kp="50"/></actuator></mujoco>'
+    text = (
+        open(ARM_3R.model_path)
+        .read()
+        .replace("</mujoco>", '<actuator><position joint="joint1" kp="50"/></actuator></mujoco>')
     )
     path = tmp_path / "arm3r_actuated.xml"
     path.write_text(text)
