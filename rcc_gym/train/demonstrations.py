@@ -94,18 +94,29 @@ class Demonstrations:
         )
 
 
-def parse_demonstrations(value: Any) -> dict[str, Any] | None:
-    """The ``demonstrations`` key of a block, with :data:`DEFAULTS` filled in; ``None`` when absent or false."""
+def option_mapping(key: str, value: Any, defaults: dict[str, Any]) -> dict[str, Any] | None:
+    """A block's ``key``, a mapping of options or true: the mapping over ``defaults``; ``None`` if absent or false.
+
+    Raises:
+        InvalidConfigError: neither a mapping nor a bool, or an entry ``defaults`` does not have.
+    """
     if value is None or value is False:
         return None
     if value is True:
         value = {}
     if not isinstance(value, dict):
-        raise InvalidConfigError(f"demonstrations must be a mapping of {sorted(DEFAULTS)} or true, got {value!r}")
-    unknown = sorted(set(value) - set(DEFAULTS))
+        raise InvalidConfigError(f"{key} must be a mapping of {sorted(defaults)} or true, got {value!r}")
+    unknown = sorted(set(value) - set(defaults))
     if unknown:
-        raise InvalidConfigError(f"demonstrations: unknown entries {unknown}; allowed: {sorted(DEFAULTS)}")
-    out = DEFAULTS | value
+        raise InvalidConfigError(f"{key}: unknown entries {unknown}; allowed: {sorted(defaults)}")
+    return defaults | value
+
+
+def parse_demonstrations(value: Any) -> dict[str, Any] | None:
+    """The ``demonstrations`` key of a block, with :data:`DEFAULTS` filled in; ``None`` when absent or false."""
+    out = option_mapping("demonstrations", value, DEFAULTS)
+    if out is None:
+        return None
     if out["teacher"] not in TEACHERS:
         raise InvalidConfigError(f"demonstrations.teacher must be one of {TEACHERS}, got {out['teacher']!r}")
     for key in ("episodes", "epochs", "batch_size", "dagger_episodes", "dagger_every", "dagger_epochs"):

@@ -21,30 +21,22 @@ from rcc_gym.errors import InvalidConfigError
 
 
 class GoalOffset(BaseFeaturesExtractor):
-    """``[observation, achieved_goal, desired_goal, desired_goal − achieved_goal]``, flattened: (2n + 3m,) or (n + 3m,).
+    """``[observation, achieved_goal, desired_goal, desired_goal − achieved_goal]``, flattened, (2n + 3m,).
 
     Args:
-        observation_space: a goal env's ``Dict`` observation space (``observation`` ``[q, v]`` (2n,),
-            the goals (m,)).
-        joint_velocities: keep ``v``; without it the features are (n + 3m,), as :class:`WithoutJointVelocities`.
+        observation_space: a goal env's ``Dict`` observation space (``observation`` (2n,), the goals (m,)).
     """
 
-    def __init__(self, observation_space: gym.spaces.Dict, joint_velocities: bool = True) -> None:
+    def __init__(self, observation_space: gym.spaces.Dict) -> None:
         keys = ("observation", "achieved_goal", "desired_goal")
         if not isinstance(observation_space, gym.spaces.Dict) or set(observation_space.spaces) != set(keys):
             raise InvalidConfigError(f"GoalOffset needs a Dict observation space with the entries {keys}")
-        if not isinstance(joint_velocities, bool):
-            raise InvalidConfigError(f"joint_velocities must be true or false, got {joint_velocities!r}")
         sizes = [int(np.prod(observation_space[key].shape)) for key in keys]
-        if not joint_velocities and sizes[0] % 2:
-            raise InvalidConfigError(f"joint_velocities=False needs an observation [q, v] of even size, got {sizes[0]}")
-        kept = sizes[0] if joint_velocities else sizes[0] // 2
-        super().__init__(observation_space, kept + 3 * sizes[1])
-        self.kept = kept
+        super().__init__(observation_space, sizes[0] + 3 * sizes[1])
 
     def forward(self, observations: dict[str, torch.Tensor]) -> torch.Tensor:
         achieved, desired = observations["achieved_goal"], observations["desired_goal"]
-        flat = observations["observation"].flatten(1)[:, : self.kept]
+        flat = observations["observation"].flatten(1)
         return torch.cat([flat, achieved.flatten(1), desired.flatten(1), (desired - achieved).flatten(1)], dim=1)
 
 

@@ -36,6 +36,7 @@ from stable_baselines3 import SAC
 
 from rcc_gym.agents.nearest import TEACHER_GAIN, NearestConfigurationOperator, NearestSolver
 from rcc_gym.errors import InvalidConfigError
+from rcc_gym.train.demonstrations import option_mapping
 
 DEFAULTS: dict[str, Any] = {
     "episodes": 200,
@@ -74,18 +75,9 @@ class TeacherDecisions:
 
 def parse_replay_demonstrations(value: Any) -> dict[str, Any] | None:
     """The ``replay_demonstrations`` key of a block, with :data:`DEFAULTS` filled in; ``None`` when absent or false."""
-    if value is None or value is False:
+    out = option_mapping("replay_demonstrations", value, DEFAULTS)
+    if out is None:
         return None
-    if value is True:
-        value = {}
-    if not isinstance(value, dict):
-        raise InvalidConfigError(
-            f"replay_demonstrations must be a mapping of {sorted(DEFAULTS)} or true, got {value!r}"
-        )
-    unknown = sorted(set(value) - set(DEFAULTS))
-    if unknown:
-        raise InvalidConfigError(f"replay_demonstrations: unknown entries {unknown}; allowed: {sorted(DEFAULTS)}")
-    out = DEFAULTS | value
     for key, low in (("episodes", 1), ("starts", 0), ("gradient_steps", 0), ("bc_batch_size", 1)):
         v = out[key]
         if isinstance(v, bool) or not isinstance(v, int) or v < low:
@@ -150,7 +142,7 @@ def fill_replay_buffer(
     successes: list[bool] = []
     seen: list[Any] = []
     taken: list[np.ndarray] = []
-    decisions = violating = 0
+    violating = 0
     while np.any(finished < rounds):
         actions = np.stack([teacher(None) for teacher in teachers])
         new_obs, rewards, dones, infos = venv.step(actions)
@@ -170,7 +162,6 @@ def fill_replay_buffer(
         replay_buffer.add(obs, next_obs, actions, rewards, dones, infos)
         seen.append(obs)
         taken.append(actions.astype(np.float32))
-        decisions += venv.num_envs
         violating += sum(int(info.get("violating_control_steps", info.get("cost", 0.0) > 0.0)) for info in infos)
         open_steps = np.where(dones, 0, open_steps + 1)
         obs = new_obs
@@ -178,6 +169,7 @@ def fill_replay_buffer(
         with warnings.catch_warnings():  # SB3 warns that it truncates: meant here
             warnings.simplefilter("ignore", UserWarning)
             replay_buffer.truncate_last_trajectory()  # HER: an open episode ends here, apart from the learner's
+    decisions = len(taken) * venv.num_envs
     if replay_buffer.full:
         raise InvalidConfigError(
             f"buffer_size: the teacher's {decisions} decisions fill the replay buffer "

@@ -248,25 +248,6 @@ def test_without_the_filter_every_sample_is_cloned() -> None:
     assert kept == 1.0 and loss.item() == pytest.approx(1.0)
 
 
-def test_goal_offset_can_leave_the_joint_velocities_out() -> None:
-    import gymnasium as gym
-    import torch
-
-    from rcc_gym.train.features import GoalOffset
-
-    space = gym.make(ENV, observation_type="goal").observation_space  # observation [q, v] (6,), goals (2,)
-    obs = {
-        "observation": torch.arange(6.0)[None],
-        "achieved_goal": torch.tensor([[10.0, 20.0]]),
-        "desired_goal": torch.tensor([[11.0, 25.0]]),
-    }
-    assert GoalOffset(space)(obs).tolist() == [[0, 1, 2, 3, 4, 5, 10, 20, 11, 25, 1, 5]]
-    without = GoalOffset(space, joint_velocities=False)
-    assert without.features_dim == 9 and without(obs).tolist() == [[0, 1, 2, 10, 20, 11, 25, 1, 5]]
-    with pytest.raises(InvalidConfigError, match="joint_velocities must be true or false"):
-        GoalOffset(space, joint_velocities=0)
-
-
 def test_the_cloning_gradient_joins_sacs_own_actor_step() -> None:
     """One update of three twins: the critics' update is SAC's in all three; the actor's is SAC's plus the cloning.
 

@@ -163,3 +163,18 @@ def test_her_buffer_of_held_actions_holds_compute_rewards() -> None:
         sample.next_observations["achieved_goal"].numpy(), sample.next_observations["desired_goal"].numpy(), None
     )
     np.testing.assert_allclose(sample.rewards.numpy().ravel(), relabelled, atol=1e-6)
+
+
+def test_goal_offset_feeds_the_goals_and_their_offset() -> None:
+    import gymnasium as gym
+    import torch
+
+    from rcc_gym.train.features import GoalOffset
+
+    space = gym.make(ENV, observation_type="goal").observation_space  # observation [q, v] (6,), goals (2,)
+    obs = {
+        "observation": torch.arange(6.0)[None],
+        "achieved_goal": torch.tensor([[10.0, 20.0]]),
+        "desired_goal": torch.tensor([[11.0, 25.0]]),
+    }
+    assert GoalOffset(space)(obs).tolist() == [[0, 1, 2, 3, 4, 5, 10, 20, 11, 25, 1, 5]]
